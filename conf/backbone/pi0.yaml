@@ -1,0 +1,13 @@
+# Pi0 (lerobot). Default: a tiny random PaliGemma + Gemma expert built offline; preset=paper loads hub_id.
+plugin: pi0
+hub_id: lerobot/pi0_base
+pretrained: null
+tokenizer: google/paligemma-3b-pt-224
+tiny: {}
+assets_dir: ${data.dir}/models
+# Any PI0Config field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, dtype.
+policy:
+  chunk_size: 10
+  n_action_steps: 10
+  num_inference_steps: 4
+  scheduler_warmup_steps: 10

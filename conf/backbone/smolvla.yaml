@@ -1,0 +1,13 @@
+# SmolVLA (lerobot). Default: a tiny random SmolVLM built offline; preset=paper loads hub_id.
+plugin: smolvla
+hub_id: lerobot/smolvla_base
+pretrained: null
+vlm_model_name: HuggingFaceTB/SmolVLM2-500M-Video-Instruct
+tiny: {}
+assets_dir: ${data.dir}/models
+# Any SmolVLAConfig field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, optimizer_lr.
+policy:
+  chunk_size: 10
+  n_action_steps: 10
+  num_steps: 4
+  scheduler_warmup_steps: 10

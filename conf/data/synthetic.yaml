@@ -1,0 +1,12 @@
+# The embedded synthetic multi-sensor tabletop, generated on first use into `dir` and reused after.
+kind: synthetic
+dir: data
+tasks: [thermal, mmwave, acoustic]
+sensors: [thermal, mmwave, acoustic]
+episodes_per_task: 4
+episode_length: 30
+image_size: [64, 64]
+fps: 10
+seed: 0
+rgb_key: observation.images.top
+val_fraction: 0.2

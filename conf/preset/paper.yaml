@@ -1,0 +1,15 @@
+# @package _global_
+# The paper's schedule: pretrained weights, 50K steps, batch 32, bf16 on GPU.
+defaults:
+  - override /trainer: gpu
+backbone:
+  pretrained: ${backbone.hub_id}
+  tiny: null
+  policy: null
+train:
+  max_steps: 50000
+  batch_size: 32
+  num_workers: 8
+  log_every_n_steps: 50
+  checkpoint_every_n_steps: 5000
+  val_check_interval: 5000

@@ -1,0 +1,3 @@
+# OmniVLA: RGB camera(s) + the sensor-masked image (paper eq. 3). alpha: a float or {sensor: float}.
+mode: masked
+alpha: 1.0

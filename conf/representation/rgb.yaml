@@ -1,0 +1,2 @@
+# VLA-RGB: the RGB camera(s) only.
+mode: rgb

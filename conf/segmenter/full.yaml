@@ -1,0 +1,2 @@
+# Mask everything: the sensor image replaces the RGB image.
+plugin: full

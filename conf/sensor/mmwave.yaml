@@ -1,0 +1,3 @@
+# FMCW mmWave radar: range FFT, range gating and delay-and-sum beamforming (paper eq. 1).
+mmwave:
+  plugin: mmwave

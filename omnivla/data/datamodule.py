@@ -1,0 +1,146 @@
+"""LightningDataModule over a LeRobotDataset, with the sensor pipeline applied per sample.
+
+Episodes are split into train/val by episode index (never by frame, so val frames never leak from training
+episodes). The action chunk comes from lerobot's ``delta_timestamps``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from omnivla.perception.pipeline import SensorPipeline
+
+log = logging.getLogger(__name__)
+
+
+class MissingStreamError(KeyError):
+    """The dataset lacks a stream the configured sensors or cameras need."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+@dataclass
+class DatasetSource:
+    """Where the LeRobotDataset lives: a repo id, optionally with a local root."""
+
+    repo_id: str
+    root: Path | None = None
+    revision: str | None = None
+
+
+class PipelineDataset(Dataset):
+    """Wraps a LeRobotDataset; each item passes through the sensor pipeline."""
+
+    def __init__(self, dataset, pipeline: SensorPipeline) -> None:
+        self.dataset = dataset
+        self.pipeline = pipeline
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        return self.pipeline.transform_sample(self.dataset[index])
+
+
+def check_streams(features: dict, pipeline: SensorPipeline, repo_id: str) -> None:
+    needed = {pipeline.rgb_key: "RGB camera", "observation.state": "state", "action": "action"}
+    needed |= {key: f"sensor '{name}'" for name, key in pipeline.raw_keys.items()}
+    if pipeline.mode == "masked" and getattr(pipeline.segmenter, "labels_key", None):
+        needed[pipeline.segmenter.labels_key] = "oracle segmenter"
+    for key, who in needed.items():
+        if key not in features:
+            raise MissingStreamError(
+                f"dataset '{repo_id}' has no stream '{key}' needed by the {who}; "
+                f"its streams are: {', '.join(sorted(features))}"
+            )
+
+
+class OmniVLADataModule(L.LightningDataModule):
+    def __init__(
+        self,
+        source: DatasetSource,
+        pipeline: SensorPipeline,
+        chunk_size: int,
+        batch_size: int = 8,
+        num_workers: int = 0,
+        val_fraction: float = 0.2,
+        seed: int = 0,
+    ) -> None:
+        super().__init__()
+        self.source = source
+        self.pipeline = pipeline
+        self.chunk_size = chunk_size
+        self.batch_size = batch_size
+        self.num_workers = num_workers
+        self.val_fraction = val_fraction
+        self.seed = seed
+        self._meta = None
+        self.train_set: PipelineDataset | None = None
+        self.val_set: PipelineDataset | None = None
+
+    @property
+    def meta(self):
+        """LeRobotDatasetMetadata (features, stats, fps), loaded once."""
+        if self._meta is None:
+            from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+            self._meta = LeRobotDatasetMetadata(
+                self.source.repo_id, root=self.source.root, revision=self.source.revision
+            )
+            check_streams(self._meta.features, self.pipeline, self.source.repo_id)
+        return self._meta
+
+    def split_episodes(self) -> tuple[list[int], list[int]]:
+        n = self.meta.total_episodes
+        order = np.random.default_rng(self.seed).permutation(n).tolist()
+        n_val = int(round(n * self.val_fraction)) if n > 1 else 0
+        n_val = min(max(n_val, 1 if n > 1 and self.val_fraction > 0 else 0), n - 1)
+        return sorted(order[n_val:]), sorted(order[:n_val])
+
+    def _dataset(self, episodes: list[int]) -> PipelineDataset:
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        fps = self.meta.fps
+        delta = {"action": [i / fps for i in range(self.chunk_size)]}
+        ds = LeRobotDataset(
+            self.source.repo_id,
+            root=self.source.root,
+            episodes=episodes,
+            delta_timestamps=delta,
+            revision=self.source.revision,
+        )
+        return PipelineDataset(ds, self.pipeline)
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.train_set is not None:
+            return
+        train_eps, val_eps = self.split_episodes()
+        self.train_set = self._dataset(train_eps)
+        self.val_set = self._dataset(val_eps) if val_eps else None
+        log.info("dataset %s: %d train / %d val episodes", self.source.repo_id, len(train_eps), len(val_eps))
+
+    def _loader(self, dataset, shuffle: bool) -> DataLoader:
+        return DataLoader(
+            dataset,
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0,
+            drop_last=shuffle and len(dataset) > self.batch_size,
+            generator=torch.Generator().manual_seed(self.seed),
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_set, shuffle=True)
+
+    def val_dataloader(self):
+        return [] if self.val_set is None else self._loader(self.val_set, shuffle=False)

@@ -1,0 +1,103 @@
+"""Generate the embedded synthetic tabletop dataset as a real LeRobotDataset v3, once, then reuse it.
+
+The dataset folder name carries a hash of every generation setting, so a changed setting never reuses a
+stale dataset. Episodes are written to a temporary folder that is renamed only when complete: an interrupted
+generation leaves nothing that a later run would read.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from omnivla.perception.segmenter import OBJECT_LABELS_KEY
+from omnivla.registry import SENSORS
+
+log = logging.getLogger(__name__)
+
+RGB_KEY = "observation.images.top"
+STATE_NAMES = ["x", "y", "z", "gripper"]
+
+
+@dataclass(frozen=True)
+class SyntheticSpec:
+    """Every setting that changes the generated data."""
+
+    tasks: tuple[str, ...] = ("thermal", "mmwave", "acoustic")
+    sensors: tuple[str, ...] = ("thermal", "mmwave", "acoustic")
+    episodes_per_task: int = 4
+    episode_length: int = 30
+    image_size: tuple[int, int] = (64, 64)
+    fps: int = 10
+    seed: int = 0
+    sensor_params: dict[str, dict] = field(default_factory=dict)
+
+    def fingerprint(self) -> str:
+        blob = json.dumps(asdict(self), sort_keys=True, default=list)
+        return hashlib.sha1(blob.encode()).hexdigest()[:10]
+
+
+def dataset_features(sensors: dict, image_size: tuple[int, int]) -> dict[str, dict]:
+    """LeRobotDataset feature spec: top RGB camera, state, action, raw sensor streams, object labels."""
+    h, w = image_size
+    features = {
+        RGB_KEY: {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]},
+        "observation.state": {"dtype": "float32", "shape": (4,), "names": STATE_NAMES},
+        "action": {"dtype": "float32", "shape": (4,), "names": STATE_NAMES},
+        OBJECT_LABELS_KEY: {"dtype": "uint8", "shape": (h, w), "names": ["height", "width"]},
+    }
+    for sensor in sensors.values():
+        spec = sensor.raw_spec()
+        features[sensor.raw_key] = {"dtype": spec.dtype, "shape": tuple(spec.shape), "names": None}
+    return features
+
+
+def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
+    """Write ``spec``'s episodes to ``root`` (must not exist) through LeRobotDataset's writer."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from omnivla.sim.tabletop import TabletopSim
+
+    sensors = {name: SENSORS.build(name, **spec.sensor_params.get(name, {})) for name in spec.sensors}
+    sim = TabletopSim(sensors, image_size=spec.image_size, episode_length=spec.episode_length, fps=spec.fps)
+    dataset = LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=spec.fps,
+        features=dataset_features(sensors, spec.image_size),
+        root=root,
+        robot_type="omnivla_tabletop",
+        use_videos=False,
+    )
+    total = len(spec.tasks) * spec.episodes_per_task
+    with tqdm(total=total, desc="synthetic episodes", unit="ep") as bar:
+        for i in range(spec.episodes_per_task):
+            for task in spec.tasks:
+                episode = sim.run_episode(task, seed=spec.seed * 100_003 + len(spec.tasks) * i + spec.tasks.index(task))
+                for frame in episode.frames:
+                    dataset.add_frame({**frame, "task": episode.task})
+                dataset.save_episode()
+                bar.update()
+    dataset.finalize()
+    return root
+
+
+def ensure_synthetic_dataset(spec: SyntheticSpec, data_dir: str | Path) -> tuple[str, Path]:
+    """(repo_id, root) of the dataset for ``spec``, generating it on first use."""
+    tag = spec.fingerprint()
+    repo_id = f"omnivla/synthetic_tabletop_{tag}"
+    root = Path(data_dir).expanduser().resolve() / f"synthetic_tabletop_{tag}"
+    if (root / "meta" / "info.json").exists():
+        return repo_id, root
+    tmp = root.with_name(root.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    log.info("generating the synthetic tabletop dataset into %s", root)
+    generate(spec, tmp, repo_id)
+    tmp.rename(root)
+    return repo_id, root

@@ -1,0 +1,66 @@
+"""The three image representations of the paper's ablation, one implementation for every caller.
+
+``rgb``: RGB cameras only (VLA-RGB). ``raw``: plus the calibrated, colormapped sensor image (VLA-RAW).
+``masked``: plus the sensor-masked image of eq. 3 (OmniVLA):
+``out = mask * (alpha * sensor + (1 - alpha) * rgb) + (1 - mask) * rgb``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Literal
+
+import numpy as np
+
+Mode = Literal["rgb", "raw", "masked"]
+MODES: tuple[str, ...] = ("rgb", "raw", "masked")
+
+
+def blend(rgb: np.ndarray, sensor: np.ndarray, mask: np.ndarray, alpha: float) -> np.ndarray:
+    """Eq. 3 on uint8 images. With alpha = 1 (the paper's default) the result is exact, no rounding."""
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must be in [0, 1], got {alpha}")
+    m = mask[..., None]
+    if alpha == 1.0:
+        return np.where(m, sensor, rgb)
+    mixed = alpha * sensor.astype(np.float64) + (1.0 - alpha) * rgb.astype(np.float64)
+    return np.where(m, np.clip(np.rint(mixed), 0, 255).astype(np.uint8), rgb)
+
+
+def _check(name: str, rgb: np.ndarray, image: np.ndarray, mask: np.ndarray | None) -> None:
+    if image.shape != rgb.shape or image.dtype != np.uint8:
+        raise ValueError(
+            f"sensor image '{name}' must be uint8 {rgb.shape} like the RGB frame, got {image.dtype} {image.shape}"
+        )
+    if mask is not None and (mask.dtype != np.bool_ or mask.shape != rgb.shape[:2]):
+        raise ValueError(
+            f"mask '{name}' must be bool {rgb.shape[:2]} like the RGB frame, got {mask.dtype} {mask.shape}"
+        )
+
+
+def compose(
+    mode: Mode,
+    rgb: np.ndarray,
+    sensor_images: Mapping[str, np.ndarray],
+    masks: Mapping[str, np.ndarray],
+    alpha: float | Mapping[str, float] = 1.0,
+) -> dict[str, np.ndarray]:
+    """Images per sensor for ``mode`` (empty for ``rgb``); ``rgb`` uint8 (H,W,3), masks bool (H,W)."""
+    if mode not in MODES:
+        raise ValueError(f"unknown representation '{mode}'; expected one of {', '.join(MODES)}")
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    if mode == "rgb":
+        return {}
+    out = {}
+    for name, image in sensor_images.items():
+        if mode == "raw":
+            _check(name, rgb, image, None)
+            out[name] = image
+            continue
+        if name not in masks:
+            raise KeyError(f"no mask for sensor '{name}' (masks for: {sorted(masks)})")
+        _check(name, rgb, image, masks[name])
+        a = alpha[name] if isinstance(alpha, Mapping) else alpha
+        out[name] = blend(rgb, image, masks[name], float(a))
+    return out

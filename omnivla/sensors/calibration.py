@@ -1,0 +1,195 @@
+"""The paper's one-time calibration: rotate the sensor image, crop the box the RGB camera sees, resize.
+
+Format (a YAML mapping, or the same as a dict)::
+
+    rotation_deg: 10.0                # counter-clockwise (as displayed, rows down) about the image centre
+    crop: [x0, y0, x1, y1]            # box in the ROTATED sensor image, in FRACTIONS of its width/height
+    interpolation: linear             # optional: linear | nearest
+
+Fractions make one calibration valid for any sensor resolution (a 24x32 and a 120x160 thermal camera of the
+same optics share it). x0/y0 is the box's top-left edge, x1/y1 its bottom-right edge (0 = left/top edge
+of the image, 1 = right/bottom edge). The box may extend beyond [0, 1] when the RGB camera sees more than
+the sensor: those RGB pixels, and every RGB pixel whose source point falls outside the sensor image, are
+NaN. The rotation never clips: only the sensor image's own border limits the field of view.
+
+rotate + crop + resize are composed into one affine map, so the image is resampled once; a validity mask
+is warped alongside (normalised interpolation), so NaN never bleeds into valid pixels.
+
+A calibration file may hold one calibration, or one per sensor keyed by sensor name::
+
+    thermal: {rotation_deg: 10.0, crop: [0.1, 0.05, 0.9, 0.95]}
+    mmwave:  {rotation_deg: 0.0,  crop: [0.2, 0.2, 0.8, 0.8]}
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import yaml
+
+FIELDS = ("rotation_deg", "crop", "interpolation")
+_INTERPOLATION = {"linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}
+
+
+class CalibrationError(ValueError):
+    """An invalid or missing calibration field; the message names the source (file) and the field."""
+
+
+class CalibrationFileNotFoundError(CalibrationError, FileNotFoundError):
+    """The calibration file does not exist (catchable as FileNotFoundError or CalibrationError)."""
+
+
+@dataclass(frozen=True)
+class RotateCropResize:
+    """Maps a sensor image (rows, cols) into the RGB frame (H, W): rotate, crop a fractional box, resize."""
+
+    rotation_deg: float = 0.0
+    crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)
+    interpolation: str = "linear"
+
+    def __post_init__(self) -> None:
+        _check_rotation(self.rotation_deg, "calibration")
+        object.__setattr__(self, "crop", _check_crop(self.crop, "calibration"))
+        _check_interpolation(self.interpolation, "calibration")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "calibration") -> RotateCropResize:
+        """Build from a mapping; errors name ``source`` (e.g. the file and sensor) and the offending field."""
+        if not isinstance(data, Mapping):
+            raise CalibrationError(f"{source}: expected a mapping with fields {FIELDS}, got {type(data).__name__}")
+        unknown = sorted(set(map(str, data)) - set(FIELDS))
+        if unknown:
+            raise CalibrationError(f"{source}: unknown field(s) {unknown}; allowed fields: {list(FIELDS)}")
+        if "crop" not in data:
+            raise CalibrationError(f"{source}: field 'crop' is missing (expected [x0, y0, x1, y1] fractions)")
+        rotation = data.get("rotation_deg", 0.0)
+        interpolation = data.get("interpolation", "linear")
+        return cls(
+            rotation_deg=_check_rotation(rotation, source),
+            crop=_check_crop(data["crop"], source),
+            interpolation=_check_interpolation(interpolation, source),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rotation_deg": self.rotation_deg, "crop": list(self.crop), "interpolation": self.interpolation}
+
+    def inverse_matrix(self, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
+        """2x3 affine taking an RGB pixel (u, v) to the sensor pixel (col, row) it samples (pixel centres)."""
+        rows, cols = src_hw
+        h, w = dst_hw
+        x0, y0, x1, y1 = self.crop
+        # dst pixel centre -> fraction inside the crop box -> pixel in the rotated sensor image.
+        a = np.array(
+            [
+                [(x1 - x0) * cols / w, 0.0, (x0 + 0.5 * (x1 - x0) / w) * cols - 0.5],
+                [0.0, (y1 - y0) * rows / h, (y0 + 0.5 * (y1 - y0) / h) * rows - 0.5],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+        # rotated -> source: inverse of cv2's counter-clockwise rotation about the image centre.
+        rot = np.vstack([cv2.getRotationMatrix2D(((cols - 1) / 2, (rows - 1) / 2), self.rotation_deg, 1.0), [0, 0, 1]])
+        return (np.linalg.inv(rot) @ a)[:2]
+
+    def sensor_to_rgb(
+        self, col: float, row: float, src_hw: tuple[int, int], dst_hw: tuple[int, int]
+    ) -> tuple[float, float]:
+        """Where sensor pixel (col, row) lands in the RGB frame, as (u, v) pixel coordinates."""
+        m = np.vstack([self.inverse_matrix(src_hw, dst_hw), [0, 0, 1]])
+        u, v, _ = np.linalg.solve(m, np.array([col, row, 1.0]))
+        return float(u), float(v)
+
+    def apply(self, values: np.ndarray, image_hw: tuple[int, int]) -> np.ndarray:
+        """Sensor image float (rows, cols) -> float32 (H, W) in the RGB frame, NaN outside the sensor's FOV."""
+        src = np.asarray(values, dtype=np.float32)
+        if src.ndim != 2:
+            raise ValueError(f"calibration input must be 2-D (rows, cols), got shape {src.shape}")
+        h, w = (int(image_hw[0]), int(image_hw[1]))
+        valid = np.isfinite(src).astype(np.float32)
+        num = np.where(valid > 0, src, 0.0).astype(np.float32)
+        m = self.inverse_matrix(src.shape, (h, w))
+        flags = _INTERPOLATION[self.interpolation] | cv2.WARP_INVERSE_MAP
+        kw = {"flags": flags, "borderMode": cv2.BORDER_CONSTANT, "borderValue": 0.0}
+        num_w = cv2.warpAffine(num, m, (w, h), **kw)
+        den_w = cv2.warpAffine(valid, m, (w, h), **kw)
+        out = np.full((h, w), np.nan, dtype=np.float32)
+        ok = den_w >= 0.5 - 1e-4  # at least half of the sample's support lies inside the sensor image
+        out[ok] = num_w[ok] / den_w[ok]
+        return out
+
+
+def load_calibration(path_or_dict: str | Path | Mapping[str, Any] | RotateCropResize, sensor_name: str) -> RotateCropResize:
+    """A calibration from a dict, a RotateCropResize, or a YAML file (one calibration or one per sensor)."""
+    if isinstance(path_or_dict, RotateCropResize):
+        return path_or_dict
+    if isinstance(path_or_dict, Mapping):
+        return _select(_plain(path_or_dict), sensor_name, f"calibration for sensor '{sensor_name}'")
+    if not isinstance(path_or_dict, str | Path):
+        raise CalibrationError(
+            f"calibration for sensor '{sensor_name}' must be a dict or a YAML file path, "
+            f"got {type(path_or_dict).__name__}"
+        )
+    path = Path(path_or_dict).expanduser()
+    where = f"calibration file '{path}' (sensor '{sensor_name}')"
+    if not path.is_file():
+        raise CalibrationFileNotFoundError(f"{where}: file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise CalibrationError(f"{where}: not valid YAML: {exc}") from None
+    if not isinstance(data, Mapping):
+        raise CalibrationError(f"{where}: expected a YAML mapping, got {type(data).__name__}")
+    return _select(data, sensor_name, where)
+
+
+def _select(data: Mapping[str, Any], sensor_name: str, where: str) -> RotateCropResize:
+    if sensor_name in data and isinstance(data[sensor_name], Mapping):
+        return RotateCropResize.from_dict(data[sensor_name], f"{where}, entry '{sensor_name}'")
+    if any(k in data for k in FIELDS):
+        return RotateCropResize.from_dict(data, where)
+    raise CalibrationError(
+        f"{where}: no calibration for sensor '{sensor_name}': field 'crop' is missing "
+        f"(top-level keys: {sorted(map(str, data))})"
+    )
+
+
+def _plain(data: Any) -> Any:
+    """Mapping/sequence containers (e.g. OmegaConf DictConfig/ListConfig) -> plain dict/list."""
+    if isinstance(data, Mapping):
+        return {str(k): _plain(v) for k, v in data.items()}
+    if isinstance(data, list | tuple) or (hasattr(data, "__iter__") and type(data).__name__ == "ListConfig"):
+        return [_plain(v) for v in data]
+    return data
+
+
+def _number(value: Any, field: str, source: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise CalibrationError(f"{source}: field '{field}' must be a number, got {value!r}")
+    if not math.isfinite(float(value)):
+        raise CalibrationError(f"{source}: field '{field}' must be finite, got {value!r}")
+    return float(value)
+
+
+def _check_rotation(value: Any, source: str) -> float:
+    return _number(value, "rotation_deg", source)
+
+
+def _check_crop(value: Any, source: str) -> tuple[float, float, float, float]:
+    value = _plain(value)
+    if not isinstance(value, list | tuple) or len(value) != 4:
+        raise CalibrationError(f"{source}: field 'crop' must be [x0, y0, x1, y1] (fractions), got {value!r}")
+    x0, y0, x1, y1 = (_number(v, "crop", source) for v in value)
+    if not (x1 > x0 and y1 > y0):
+        raise CalibrationError(f"{source}: field 'crop' needs x1 > x0 and y1 > y0, got {[x0, y0, x1, y1]}")
+    return (x0, y0, x1, y1)
+
+
+def _check_interpolation(value: Any, source: str) -> str:
+    if value not in _INTERPOLATION:
+        raise CalibrationError(f"{source}: field 'interpolation' must be one of {sorted(_INTERPOLATION)}, got {value!r}")
+    return str(value)

@@ -1,0 +1,80 @@
+"""Fixed-range colormaps: the same physical value always gets the same colour, in every frame.
+
+Per-frame normalisation would make a 20 °C can look "hot" in a cold scene; a fixed (vmin, vmax) in the
+sensor's unit keeps colours comparable across frames, episodes and the train/deploy boundary.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+COLORMAPS: dict[str, int] = {
+    "inferno": cv2.COLORMAP_INFERNO,
+    "turbo": cv2.COLORMAP_TURBO,
+    "jet": cv2.COLORMAP_JET,
+    "viridis": cv2.COLORMAP_VIRIDIS,
+    "magma": cv2.COLORMAP_MAGMA,
+    "plasma": cv2.COLORMAP_PLASMA,
+    "hot": cv2.COLORMAP_HOT,
+}
+
+
+@lru_cache(maxsize=None)
+def colormap_lut(name: str) -> np.ndarray:
+    """256-entry RGB lookup table, uint8 (256, 3), for an OpenCV colormap name."""
+    if name not in COLORMAPS:
+        raise ValueError(f"unknown colormap '{name}'; known colormaps: {', '.join(sorted(COLORMAPS))}")
+    ramp = np.arange(256, dtype=np.uint8).reshape(256, 1)
+    lut = cv2.applyColorMap(ramp, COLORMAPS[name])[:, 0, ::-1].copy()  # OpenCV gives BGR
+    lut.setflags(write=False)
+    return lut
+
+
+@dataclass(frozen=True)
+class FixedColormap:
+    """Maps values in [vmin, vmax] (sensor units) to colours; values outside are clipped, NaN -> nan_color."""
+
+    vmin: float
+    vmax: float
+    name: str = "inferno"
+    nan_color: tuple[int, int, int] = (0, 0, 0)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.vmin) and np.isfinite(self.vmax) and self.vmax > self.vmin):
+            raise ValueError(f"colormap range needs finite vmin < vmax, got vmin={self.vmin}, vmax={self.vmax}")
+        colormap_lut(self.name)  # validates the name
+        color = tuple(int(c) for c in self.nan_color)
+        if len(color) != 3 or not all(0 <= c <= 255 for c in color):
+            raise ValueError(f"nan_color must be three ints in 0..255 (RGB), got {self.nan_color!r}")
+        object.__setattr__(self, "nan_color", color)
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        return apply_colormap(values, self.vmin, self.vmax, self.name, self.nan_color)
+
+
+def apply_colormap(
+    values: np.ndarray,
+    vmin: float,
+    vmax: float,
+    name: str = "inferno",
+    nan_color: Sequence[int] = (0, 0, 0),
+) -> np.ndarray:
+    """float (H, W) -> uint8 (H, W, 3) RGB with a fixed physical range; NaN (outside FOV) -> nan_color."""
+    v = np.asarray(values, dtype=np.float32)
+    if v.ndim != 2:
+        raise ValueError(f"colormap input must be 2-D (H, W), got shape {v.shape}")
+    if not vmax > vmin:
+        raise ValueError(f"colormap range needs vmin < vmax, got vmin={vmin}, vmax={vmax}")
+    lut = colormap_lut(name)
+    nan = np.isnan(v)  # +-inf are clipped like any out-of-range value
+    scaled = (np.nan_to_num(v, nan=vmin, posinf=vmax, neginf=vmin) - vmin) * (255.0 / (vmax - vmin))
+    idx = np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
+    out = lut[idx]
+    if nan.any():
+        out[nan] = np.asarray(nan_color, dtype=np.uint8)
+    return out

@@ -1,0 +1,59 @@
+"""LightningModule around a lerobot policy and its pre/post-processors."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import lightning as L
+import torch
+
+
+class OmniVLAModule(L.LightningModule):
+    """Trains a lerobot policy with its own optimizer and scheduler presets (AdamW + cosine warmup).
+
+    The lerobot preprocessor (normalisation, tokenisation, device) runs inside the step, so the Lightning
+    checkpoint and the exported lerobot folder describe the same model.
+    """
+
+    def __init__(self, policy, preprocessor, postprocessor, max_steps: int) -> None:
+        super().__init__()
+        self.policy = policy
+        self.preprocessor = preprocessor
+        self.postprocessor = postprocessor
+        self.max_steps = max_steps
+
+    def _loss(self, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, Any]]:
+        batch = self.preprocessor(batch)
+        loss, info = self.policy.forward(batch)
+        return loss, info or {}
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
+        loss, info = self._loss(batch)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"non-finite training loss {loss.item()} at step {self.global_step}")
+        bs = batch["action"].shape[0]
+        self.log("train/loss", loss, prog_bar=True, batch_size=bs, sync_dist=False)
+        for key, value in info.items():
+            if key != "loss" and isinstance(value, int | float):
+                self.log(f"train/{key}", float(value), batch_size=bs)
+        return loss
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
+        loss, _ = self._loss(batch)
+        self.log("val/loss", loss, prog_bar=True, batch_size=batch["action"].shape[0], sync_dist=True)
+        return loss
+
+    def on_before_optimizer_step(self, optimizer) -> None:
+        norms = [p.grad.detach().norm() for p in self.policy.parameters() if p.grad is not None]
+        if norms:
+            self.log("train/grad_norm", torch.stack(norms).norm(), batch_size=1)
+
+    def configure_optimizers(self):
+        config = self.policy.config
+        params = [p for p in self.policy.parameters() if p.requires_grad]
+        optimizer = config.get_optimizer_preset().build(params)
+        scheduler_cfg = config.get_scheduler_preset()
+        if scheduler_cfg is None:
+            return optimizer
+        scheduler = scheduler_cfg.build(optimizer, self.max_steps)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

@@ -1,0 +1,154 @@
+"""``train(cfg)``: compose sensors, segmenter, backbone, data and trainer from a Hydra config and fit."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+from omegaconf import DictConfig, OmegaConf
+
+from omnivla.backbones.base import parameter_report
+from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
+from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
+from omnivla.perception.pipeline import SensorPipeline, build_plugin
+from omnivla.registry import BACKBONES
+from omnivla.training.callbacks import ExportPolicy
+from omnivla.training.module import OmniVLAModule
+
+log = logging.getLogger(__name__)
+
+
+def resolve_source(data_cfg: DictConfig) -> DatasetSource:
+    """The LeRobotDataset to train on: the embedded synthetic one (made on first use) or the user's."""
+    if data_cfg.kind == "synthetic":
+        spec = SyntheticSpec(
+            tasks=tuple(data_cfg.tasks),
+            sensors=tuple(data_cfg.sensors),
+            episodes_per_task=data_cfg.episodes_per_task,
+            episode_length=data_cfg.episode_length,
+            image_size=tuple(data_cfg.image_size),
+            fps=data_cfg.fps,
+            seed=data_cfg.seed,
+        )
+        repo_id, root = ensure_synthetic_dataset(spec, data_cfg.dir)
+        return DatasetSource(repo_id=repo_id, root=root)
+    if data_cfg.kind == "lerobot":
+        if not data_cfg.get("repo_id"):
+            raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
+        root = Path(data_cfg.root).expanduser() if data_cfg.get("root") else None
+        return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))
+    raise ValueError(f"data.kind must be 'synthetic' or 'lerobot', got '{data_cfg.kind}'")
+
+
+def policy_features(meta, pipeline: SensorPipeline) -> tuple[dict, dict]:
+    """Policy inputs in token order: sensor images, RGB camera(s), state; output: action."""
+    cameras = [k for k, ft in meta.features.items() if ft["dtype"] in ("image", "video")]
+    h, w, c = meta.features[pipeline.rgb_key]["shape"]
+    inputs = {key: PolicyFeature(FeatureType.VISUAL, (c, h, w)) for key in pipeline.sensor_image_keys}
+    for key in cameras:
+        fh, fw, fc = meta.features[key]["shape"]
+        inputs[key] = PolicyFeature(FeatureType.VISUAL, (fc, fh, fw))
+    inputs["observation.state"] = PolicyFeature(FeatureType.STATE, tuple(meta.features["observation.state"]["shape"]))
+    outputs = {"action": PolicyFeature(FeatureType.ACTION, tuple(meta.features["action"]["shape"]))}
+    return inputs, outputs
+
+
+def policy_device(trainer_cfg: DictConfig) -> str:
+    accelerator = trainer_cfg.get("accelerator", "cpu")
+    if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()):
+        return "cuda"
+    return "cpu"
+
+
+def make_loggers(cfg: DictConfig, out_dir: Path) -> list:
+    loggers: list = []
+    if cfg.logger.get("csv", True):
+        loggers.append(L.pytorch.loggers.CSVLogger(save_dir=str(out_dir), name="csv", version=""))
+    wandb_cfg = cfg.logger.get("wandb")
+    if wandb_cfg and wandb_cfg.get("enabled", True):
+        from lightning.pytorch.loggers import WandbLogger
+
+        loggers.append(
+            WandbLogger(
+                project=wandb_cfg.project,
+                name=cfg.get("run_name"),
+                group=wandb_cfg.get("group"),
+                tags=list(wandb_cfg.get("tags") or []),
+                save_dir=str(out_dir),
+                offline=wandb_cfg.get("mode", "offline") == "offline",
+                config=OmegaConf.to_container(cfg, resolve=True),
+            )
+        )
+    return loggers
+
+
+def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
+    """Everything ``train`` fits, without fitting: used by tests and benchmarks too."""
+    backbone = build_plugin(BACKBONES, cfg.backbone, "backbone")
+    backbone.preflight()
+    pipeline = SensorPipeline.from_config(
+        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
+    )
+    source = resolve_source(cfg.data)
+    datamodule = OmniVLADataModule(
+        source,
+        pipeline,
+        chunk_size=1,
+        batch_size=cfg.train.batch_size,
+        num_workers=cfg.train.num_workers,
+        val_fraction=cfg.data.val_fraction,
+        seed=cfg.seed,
+    )
+    inputs, outputs = policy_features(datamodule.meta, pipeline)
+    pipeline_cfg = OmegaConf.to_container(
+        OmegaConf.create(
+            {k: cfg[k] for k in ("sensor", "representation", "segmenter", "prompter")} | {"rgb_key": cfg.data.rgb_key}
+        ),
+        resolve=True,
+    )
+    config = backbone.make_config(
+        inputs, outputs, pipeline.sensor_image_keys, pipeline_cfg, policy_device(cfg.trainer)
+    )
+    datamodule.chunk_size = config.chunk_size
+    policy = backbone.build_policy(config)
+    preprocessor, postprocessor = backbone.make_processors(config, datamodule.meta.stats)
+    module = OmniVLAModule(policy, preprocessor, postprocessor, max_steps=cfg.train.max_steps)
+    return module, datamodule
+
+
+def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
+    """Fit, checkpoint (Lightning, resumable with ckpt_path) and export a lerobot policy folder."""
+    out_dir = Path(out_dir)
+    L.seed_everything(cfg.seed, workers=True)
+    module, datamodule = build(cfg)
+    log.info("parameters: %s", parameter_report(module.policy))
+    checkpoint = L.pytorch.callbacks.ModelCheckpoint(
+        dirpath=out_dir / "checkpoints",
+        save_last=True,
+        every_n_train_steps=cfg.train.checkpoint_every_n_steps,
+        save_top_k=-1 if cfg.train.get("keep_all_checkpoints") else 1,
+    )
+    trainer = L.Trainer(
+        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        max_steps=cfg.train.max_steps,
+        gradient_clip_val=module.policy.config.optimizer_grad_clip_norm,
+        val_check_interval=cfg.train.get("val_check_interval"),
+        check_val_every_n_epoch=None if cfg.train.get("val_check_interval") else 1,
+        log_every_n_steps=cfg.train.log_every_n_steps,
+        logger=make_loggers(cfg, out_dir),
+        callbacks=[
+            checkpoint,
+            L.pytorch.callbacks.LearningRateMonitor(logging_interval="step"),
+            ExportPolicy(out_dir / "policy"),
+        ],
+        default_root_dir=str(out_dir),
+        enable_progress_bar=True,
+    )
+    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    metrics["global_step"] = trainer.global_step
+    return metrics

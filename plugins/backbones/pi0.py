@@ -1,0 +1,329 @@
+"""Pi0 backbone: lerobot's Pi0 with one PaliGemma ``multi_modal_projector`` copy per sensor image.
+
+The tiny offline architecture is built by subclassing lerobot's classes with small Gemma/SigLIP sizes; lerobot's
+module globals are never touched. With ``pretrained`` set, the real ``lerobot/pi0_base`` weights load.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.policies.pi0.configuration_pi0 import PI0Config
+from lerobot.policies.pi0.modeling_pi0 import (
+    GemmaConfig,
+    PaliGemmaWithExpertModel,
+    PI0Policy,
+    PI0Pytorch,
+    get_gemma_config,
+)
+from lerobot.policies.pi0.processor_pi0 import Pi0NewLineProcessor
+from lerobot.policies.pi_gemma import PaliGemmaForConditionalGenerationWithPiGemma, PiGemmaForCausalLM
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.processor import (
+    AbsoluteActionsProcessorStep,
+    RelativeActionsProcessorStep,
+    TokenizerProcessorStep,
+    make_default_policy_processor_steps,
+    make_policy_processor_pipelines,
+)
+from lerobot.utils.device_utils import resolve_safetensors_device
+from safetensors.torch import load_model
+from torch import nn
+from transformers import CONFIG_MAPPING
+
+from omnivla.backbones.base import (
+    BackbonePlugin,
+    copy_missing_projectors,
+    make_sensor_projectors,
+    projector_name,
+    resolve_pretrained,
+)
+from omnivla.backbones.tiny_assets import write_tiny_tokenizer
+from omnivla.registry import BACKBONES
+
+PROJECTOR_PREFIX = "model.sensor_projectors."
+PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
+
+
+@dataclass(frozen=True)
+class TinyPi0Spec:
+    """Sizes of a tiny PaliGemma + Gemma expert; the two share heads and head_dim as Pi0 requires."""
+
+    image_size: int = 64
+    patch_size: int = 16
+    vision_hidden: int = 32
+    vision_layers: int = 1
+    vision_heads: int = 2
+    width: int = 64
+    expert_width: int = 48
+    depth: int = 2
+    num_heads: int = 8  # lerobot's Pi0 attention hard-codes 8 query heads
+    head_dim: int = 8
+    vocab_size: int = 400
+
+
+@PreTrainedConfig.register_subclass("omnivla_pi0")
+@dataclass
+class OmniVLAPi0Config(PI0Config):
+    """Pi0 config plus the sensor image keys, the sensor pipeline and an optional tiny architecture."""
+
+    sensor_image_keys: list[str] = field(default_factory=list)
+    omnivla_pipeline: dict[str, Any] = field(default_factory=dict)
+    tiny_gemma: dict[str, int] | None = None
+    tokenizer_name: str = PALIGEMMA_TOKENIZER
+    # The paper freezes the vision encoder (lerobot's Pi0 default leaves it trainable).
+    freeze_vision_encoder: bool = True
+
+
+class TinyPaliGemmaWithExpert(PaliGemmaWithExpertModel):
+    """PaliGemmaWithExpertModel with every size taken from a TinyPi0Spec."""
+
+    def __init__(
+        self,
+        spec: TinyPi0Spec,
+        precision: Literal["bfloat16", "float32"] = "float32",
+        freeze_vision_encoder: bool = False,
+        train_expert_only: bool = False,
+    ) -> None:
+        nn.Module.__init__(self)
+        self.freeze_vision_encoder = freeze_vision_encoder
+        self.train_expert_only = train_expert_only
+        vlm = CONFIG_MAPPING["paligemma"](
+            text_config={
+                "model_type": "gemma",
+                "hidden_size": spec.width,
+                "intermediate_size": 2 * spec.width,
+                "num_attention_heads": spec.num_heads,
+                "num_key_value_heads": 1,
+                "head_dim": spec.head_dim,
+                "num_hidden_layers": spec.depth,
+                "vocab_size": spec.vocab_size,
+                "hidden_activation": "gelu_pytorch_tanh",
+            },
+            vision_config={
+                "model_type": "siglip_vision_model",
+                "hidden_size": spec.vision_hidden,
+                "intermediate_size": 2 * spec.vision_hidden,
+                "num_hidden_layers": spec.vision_layers,
+                "num_attention_heads": spec.vision_heads,
+                "image_size": spec.image_size,
+                "patch_size": spec.patch_size,
+                "projection_dim": spec.width,
+                "projector_hidden_act": "gelu_fast",
+            },
+            projection_dim=spec.width,
+            image_token_index=spec.vocab_size - 1,
+        )
+        vlm.text_config.use_adarms = False
+        vlm.text_config.adarms_cond_dim = None
+        expert = CONFIG_MAPPING["gemma"](
+            head_dim=spec.head_dim,
+            hidden_size=spec.expert_width,
+            intermediate_size=2 * spec.expert_width,
+            num_attention_heads=spec.num_heads,
+            num_hidden_layers=spec.depth,
+            num_key_value_heads=1,
+            vocab_size=spec.vocab_size,
+            hidden_activation="gelu_pytorch_tanh",
+            use_adarms=False,
+            adarms_cond_dim=None,
+        )
+        self.paligemma = PaliGemmaForConditionalGenerationWithPiGemma(config=vlm)
+        self.gemma_expert = PiGemmaForCausalLM(config=expert)
+        self.gemma_expert.model.embed_tokens = None
+        self.to_bfloat16_for_selected_params(precision)
+        self._set_requires_grad()
+
+
+class OmniVLAPi0Model(PI0Pytorch):
+    """PI0Pytorch with per-image-key projectors and, optionally, a tiny architecture."""
+
+    def __init__(self, config: OmniVLAPi0Config, rtc_processor=None) -> None:
+        if config.tiny_gemma is None:
+            super().__init__(config, rtc_processor=rtc_processor)
+        else:
+            self._init_tiny(config, rtc_processor, TinyPi0Spec(**config.tiny_gemma))
+        self.image_keys = list(config.image_features)
+        self.sensor_projectors = make_sensor_projectors(self.rgb_projector, config.sensor_image_keys)
+
+    def _init_tiny(self, config: OmniVLAPi0Config, rtc_processor, spec: TinyPi0Spec) -> None:
+        # Mirrors PI0Pytorch.__init__, with the tiny PaliGemma in place of the gemma_2b/300m variants.
+        nn.Module.__init__(self)
+        self.config = config
+        self.rtc_processor = rtc_processor
+        self.paligemma_with_expert = TinyPaliGemmaWithExpert(
+            spec,
+            precision=config.dtype,
+            freeze_vision_encoder=config.freeze_vision_encoder,
+            train_expert_only=config.train_expert_only,
+        )
+        width = spec.expert_width
+        self.action_in_proj = nn.Linear(config.max_action_dim, width)
+        self.action_out_proj = nn.Linear(width, config.max_action_dim)
+        self.state_proj = nn.Linear(config.max_state_dim, width)
+        self.action_time_mlp_in = nn.Linear(2 * width, width)
+        self.action_time_mlp_out = nn.Linear(width, width)
+        self.gradient_checkpointing_enabled = False
+
+    @property
+    def rgb_projector(self) -> nn.Module:
+        return self.paligemma_with_expert.paligemma.model.multi_modal_projector
+
+    def projector_for(self, image_key: str) -> nn.Module:
+        name = projector_name(image_key)
+        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector
+
+    def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
+        """As PaliGemmaWithExpertModel.embed_image (float32 vision path), with the key's projector."""
+        out_dtype = image.dtype
+        tower = self.paligemma_with_expert.paligemma.model.vision_tower
+        hidden = tower(image.to(torch.float32)).last_hidden_state
+        return self.projector_for(image_key)(hidden).to(out_dtype)
+
+    def embed_prefix(self, images, img_masks, lang_tokens, lang_masks):
+        embs, pad_masks = [], []
+        for key, img, img_mask in zip(self.image_keys, images, img_masks, strict=True):
+            emb = self._apply_checkpoint(self.embed_image, img, key)
+            embs.append(emb)
+            pad_masks.append(img_mask[:, None].expand(emb.shape[0], emb.shape[1]))
+        rest_embs, rest_pad, rest_att = super().embed_prefix([], [], lang_tokens, lang_masks)
+        n_img = sum(e.shape[1] for e in embs)
+        img_att = torch.zeros(rest_att.shape[0], n_img, dtype=rest_att.dtype, device=rest_att.device)
+        return (
+            torch.cat([*embs, rest_embs], dim=1),
+            torch.cat([*pad_masks, rest_pad], dim=1),
+            torch.cat([img_att, rest_att], dim=1),
+        )
+
+
+class OmniVLAPi0Policy(PI0Policy):
+    """lerobot PI0Policy with per-sensor projectors."""
+
+    config_class = OmniVLAPi0Config
+    name = "omnivla_pi0"
+
+    def __init__(self, config: OmniVLAPi0Config, **kwargs) -> None:
+        PreTrainedPolicy.__init__(self, config)
+        config.validate_features()
+        self.config = config
+        self.init_rtc_processor()
+        self.model = OmniVLAPi0Model(config, rtc_processor=self.rtc_processor)
+        if config.gradient_checkpointing:
+            self.model.gradient_checkpointing_enable()
+        self.model.to(config.device)
+        self.reset()
+
+    def _preprocess_images(self, batch):
+        missing = [k for k in self.config.image_features if k not in batch]
+        if missing:
+            raise KeyError(
+                f"observation lacks image(s) {missing}; the policy expects {list(self.config.image_features)}"
+            )
+        return super()._preprocess_images(batch)
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        missing, unexpected = load_model(
+            model, model_file, strict=False, device=resolve_safetensors_device(map_location)
+        )
+        copied = copy_missing_projectors(
+            model.model.sensor_projectors, model.model.rgb_projector, missing, PROJECTOR_PREFIX
+        )
+        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
+        if strict and (missing or unexpected):
+            raise RuntimeError(f"checkpoint mismatch: missing {missing}, unexpected {unexpected}")
+        model.projectors_copied_from_rgb = copied
+        return model
+
+
+def make_omnivla_pi0_processors(config: OmniVLAPi0Config, dataset_stats=None):
+    """lerobot's Pi0 processors with the tokenizer taken from ``config.tokenizer_name``."""
+    relative = RelativeActionsProcessorStep(
+        enabled=config.use_relative_actions,
+        exclude_joints=list(config.relative_exclude_joints or []),
+        action_names=config.action_feature_names,
+    )
+    steps = make_default_policy_processor_steps(config, dataset_stats)
+    input_steps = [
+        steps.rename_observations,
+        steps.add_batch_dim,
+        Pi0NewLineProcessor(),
+        TokenizerProcessorStep(
+            tokenizer_name=config.tokenizer_name,
+            max_length=config.tokenizer_max_length,
+            padding_side="right",
+            padding="max_length",
+        ),
+        steps.to_device,
+        relative,
+        steps.normalize,
+    ]
+    output_steps = [
+        steps.unnormalize,
+        AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative),
+        steps.to_cpu,
+    ]
+    return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)
+
+
+@BACKBONES.register("pi0")
+class Pi0Backbone(BackbonePlugin):
+    """Builds OmniVLA-Pi0: tiny random offline by default, ``lerobot/pi0_base`` with ``pretrained``."""
+
+    def __init__(
+        self,
+        pretrained: str | None = None,
+        hub_id: str = "lerobot/pi0_base",
+        tokenizer: str = PALIGEMMA_TOKENIZER,
+        tiny: dict[str, int] | None = None,
+        assets_dir: str = "data/models",
+        policy: dict[str, Any] | None = None,
+    ) -> None:
+        self.pretrained = pretrained
+        self.hub_id = hub_id  # what preset=paper sets `pretrained` to
+        self.tokenizer = tokenizer
+        self.tiny = tiny
+        self.assets_dir = assets_dir
+        self.policy_overrides = dict(policy or {})
+
+    def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
+        overrides = dict(self.policy_overrides)
+        tiny = None
+        if self.pretrained:
+            resolve_pretrained(self.pretrained, "Pi0 policy")
+            tokenizer = resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
+        elif self.tiny is not None:
+            spec = TinyPi0Spec(**self.tiny)
+            folder = Path(self.assets_dir).expanduser().resolve() / f"tiny_tokenizer_{spec.vocab_size}"
+            tokenizer = str(write_tiny_tokenizer(folder, spec.vocab_size))
+            tiny = dict(self.tiny)
+            overrides.setdefault("image_resolution", (spec.image_size, spec.image_size))
+        else:
+            tokenizer = resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
+        if "image_resolution" in overrides:
+            overrides["image_resolution"] = tuple(overrides["image_resolution"])
+        return OmniVLAPi0Config(
+            input_features=input_features,
+            output_features=output_features,
+            sensor_image_keys=list(sensor_image_keys),
+            omnivla_pipeline=pipeline,
+            tiny_gemma=tiny,
+            tokenizer_name=tokenizer,
+            device=device,
+            pretrained_path=self.pretrained,
+            push_to_hub=False,
+            **overrides,
+        )
+
+    def policy_class(self) -> type:
+        return OmniVLAPi0Policy
+
+    def make_processors(self, config, dataset_stats):
+        return make_omnivla_pi0_processors(config, dataset_stats=dataset_stats)
+
+
+__all__ = ["GemmaConfig", "get_gemma_config"]

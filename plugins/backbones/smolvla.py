@@ -1,0 +1,210 @@
+"""SmolVLA backbone: lerobot's SmolVLA with one projector per sensor image.
+
+The sensor-masked images go through SmolVLM's frozen vision encoder like any camera, then through their own
+copy of the RGB connector (``model.vlm_with_expert.vlm.model.connector``). Everything else is lerobot's
+SmolVLA, so checkpoints are lerobot-format and the action expert is untouched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
+from lerobot.policies.smolvla.processor_smolvla import make_smolvla_pre_post_processors
+from lerobot.utils.device_utils import resolve_safetensors_device
+from safetensors.torch import load_model
+
+from omnivla.backbones.base import (
+    BackbonePlugin,
+    copy_missing_projectors,
+    make_sensor_projectors,
+    projector_name,
+    resolve_pretrained,
+)
+from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
+from omnivla.registry import BACKBONES
+
+PROJECTOR_PREFIX = "model.sensor_projectors."
+
+
+@PreTrainedConfig.register_subclass("omnivla_smolvla")
+@dataclass
+class OmniVLASmolVLAConfig(SmolVLAConfig):
+    """SmolVLA config plus the sensor image keys and the sensor pipeline that produced them."""
+
+    # Image keys (subset of input_features) that are sensor images; each gets its own projector.
+    sensor_image_keys: list[str] = field(default_factory=list)
+    # The whole sensor pipeline's config (sensors, calibration, colormaps, representation, segmenter).
+    omnivla_pipeline: dict[str, Any] = field(default_factory=dict)
+    # Sizes of a tiny random VLM to (re)build offline at vlm_model_name; None for a real VLM.
+    tiny_vlm: dict[str, int] | None = None
+    # The paper freezes only the vision encoder; lerobot's SmolVLA default freezes the whole VLM.
+    freeze_vision_encoder: bool = True
+    train_expert_only: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.prefix_length > 0:
+            raise ValueError("omnivla_smolvla does not support prefix_length > 0 (prefix padding)")
+
+
+class OmniVLAFlowMatching(VLAFlowMatching):
+    """VLAFlowMatching whose image tokens come from a per-image-key projector."""
+
+    def __init__(self, config: OmniVLASmolVLAConfig, rtc_processor=None) -> None:
+        super().__init__(config, rtc_processor=rtc_processor)
+        self.image_keys = list(config.image_features)
+        self.sensor_projectors = make_sensor_projectors(self.rgb_projector, config.sensor_image_keys)
+
+    @property
+    def rgb_projector(self) -> torch.nn.Module:
+        return self.vlm_with_expert.get_vlm_model().connector
+
+    def projector_for(self, image_key: str) -> torch.nn.Module:
+        name = projector_name(image_key)
+        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector
+
+    def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
+        vision = self.vlm_with_expert.get_vlm_model().vision_model
+        hidden = vision(pixel_values=image.to(dtype=vision.dtype), patch_attention_mask=None).last_hidden_state
+        return self.projector_for(image_key)(hidden)
+
+    def _special_tokens(self, tokens: torch.Tensor, bsize: int) -> torch.Tensor:
+        emb = self.vlm_with_expert.embed_language_tokens(tokens.to(device=self.vlm_with_expert.vlm.device))
+        return emb.unsqueeze(0).expand(bsize, -1, -1)
+
+    def embed_prefix(self, images, img_masks, lang_tokens, lang_masks, state=None):
+        """Image tokens (in image_keys order) + lerobot's own language/state embedding."""
+        embs, pad_masks = [], []
+        for key, img, img_mask in zip(self.image_keys, images, img_masks, strict=True):
+            bsize = img.shape[0]
+            parts = [self.embed_image(img, key)]
+            parts[0] = parts[0] * torch.tensor(parts[0].shape[-1] ** 0.5, dtype=parts[0].dtype)
+            if self.add_image_special_tokens:
+                parts = [
+                    self._special_tokens(self.global_image_start_token, bsize),
+                    parts[0],
+                    self._special_tokens(self.image_end_token, bsize),
+                ]
+            for part in parts:
+                embs.append(part)
+                pad_masks.append(img_mask[:, None].expand(bsize, part.shape[1]))
+        rest_embs, rest_pad, rest_att = super().embed_prefix([], [], lang_tokens, lang_masks, state=state)
+        n_img = sum(e.shape[1] for e in embs)
+        img_att = torch.zeros(rest_att.shape[0], n_img, dtype=rest_att.dtype, device=rest_att.device)
+        return (
+            torch.cat([*embs, rest_embs], dim=1),
+            torch.cat([*pad_masks, rest_pad], dim=1),
+            torch.cat([img_att, rest_att], dim=1),
+        )
+
+
+class OmniVLASmolVLAPolicy(SmolVLAPolicy):
+    """lerobot SmolVLAPolicy with per-sensor projectors; loads and saves like any lerobot policy."""
+
+    config_class = OmniVLASmolVLAConfig
+    name = "omnivla_smolvla"
+
+    def __init__(self, config: OmniVLASmolVLAConfig, **kwargs) -> None:
+        if config.tiny_vlm is not None:
+            write_tiny_smolvlm(config.vlm_model_name, TinyVLMSpec(**config.tiny_vlm))
+        PreTrainedPolicy.__init__(self, config)
+        config.validate_features()
+        self.config = config
+        self.init_rtc_processor()
+        self.model = OmniVLAFlowMatching(config, rtc_processor=self.rtc_processor)
+        self.reset()
+
+    def prepare_images(self, batch):
+        missing = [k for k in self.config.image_features if k not in batch]
+        if missing:
+            raise KeyError(
+                f"observation lacks image(s) {missing}; the policy expects {list(self.config.image_features)}"
+            )
+        return super().prepare_images(batch)
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        missing, unexpected = load_model(
+            model, model_file, strict=False, device=resolve_safetensors_device(map_location)
+        )
+        copied = copy_missing_projectors(
+            model.model.sensor_projectors, model.model.rgb_projector, missing, PROJECTOR_PREFIX
+        )
+        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
+        if strict and (missing or unexpected):
+            raise RuntimeError(f"checkpoint mismatch: missing {missing}, unexpected {unexpected}")
+        model.projectors_copied_from_rgb = copied
+        return model
+
+
+@BACKBONES.register("smolvla")
+class SmolVLABackbone(BackbonePlugin):
+    """Builds OmniVLA-SmolVLA: tiny random offline by default, ``lerobot/smolvla_base`` with ``pretrained``."""
+
+    def __init__(
+        self,
+        pretrained: str | None = None,
+        hub_id: str = "lerobot/smolvla_base",
+        vlm_model_name: str = "HuggingFaceTB/SmolVLM2-500M-Video-Instruct",
+        tiny: dict[str, int] | None = None,
+        assets_dir: str = "data/models",
+        policy: dict[str, Any] | None = None,
+    ) -> None:
+        self.pretrained = pretrained
+        self.hub_id = hub_id  # what preset=paper sets `pretrained` to
+        self.vlm_model_name = vlm_model_name
+        self.tiny = tiny
+        self.assets_dir = assets_dir
+        self.policy_overrides = dict(policy or {})
+
+    def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
+        overrides = dict(self.policy_overrides)
+        if self.pretrained:
+            resolve_pretrained(self.pretrained, "SmolVLA policy")
+            vlm = resolve_pretrained(self.vlm_model_name, "SmolVLM")
+            tiny = None
+            overrides.setdefault("load_vlm_weights", True)
+        elif self.tiny is not None:
+            spec = TinyVLMSpec(**self.tiny)
+            vlm = str(Path(self.assets_dir).expanduser().resolve() / f"tiny_smolvlm_{_spec_tag(spec)}")
+            write_tiny_smolvlm(vlm, spec)
+            tiny = dict(self.tiny)
+            overrides.setdefault("resize_imgs_with_padding", (spec.image_size, spec.image_size))
+            overrides.setdefault("num_vlm_layers", spec.text_layers)
+        else:
+            vlm, tiny = resolve_pretrained(self.vlm_model_name, "SmolVLM"), None
+        if "resize_imgs_with_padding" in overrides:
+            overrides["resize_imgs_with_padding"] = tuple(overrides["resize_imgs_with_padding"])
+        return OmniVLASmolVLAConfig(
+            input_features=input_features,
+            output_features=output_features,
+            sensor_image_keys=list(sensor_image_keys),
+            omnivla_pipeline=pipeline,
+            vlm_model_name=vlm,
+            tiny_vlm=tiny,
+            device=device,
+            pretrained_path=self.pretrained,
+            push_to_hub=False,
+            **overrides,
+        )
+
+    def policy_class(self) -> type:
+        return OmniVLASmolVLAPolicy
+
+    def make_processors(self, config, dataset_stats):
+        return make_smolvla_pre_post_processors(config, dataset_stats=dataset_stats)
+
+
+def _spec_tag(spec: TinyVLMSpec) -> str:
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    return hashlib.sha1(json.dumps(asdict(spec), sort_keys=True).encode()).hexdigest()[:8]

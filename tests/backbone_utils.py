@@ -1,0 +1,47 @@
+"""Build tiny OmniVLA policies straight from features (no dataset), for backbone tests and benches."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+
+from omnivla.perception.pipeline import build_plugin
+from omnivla.registry import BACKBONES
+
+STATE_DIM = ACTION_DIM = 4
+CHUNK = 5
+
+
+def features(sensor_keys: list[str], camera_keys=("observation.images.top",), size: int = 64):
+    inputs = {k: PolicyFeature(FeatureType.VISUAL, (3, size, size)) for k in [*sensor_keys, *camera_keys]}
+    inputs["observation.state"] = PolicyFeature(FeatureType.STATE, (STATE_DIM,))
+    return inputs, {"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))}
+
+
+def stats(keys_dims: dict[str, int]) -> dict:
+    return {k: {"mean": torch.zeros(d), "std": torch.ones(d)} for k, d in keys_dims.items()}
+
+
+def make_tiny(backbone: str, sensor_keys: list[str], assets: Path, **policy):
+    plugin = build_plugin(
+        BACKBONES,
+        {"plugin": backbone, "tiny": {}, "assets_dir": str(assets), "policy": {"chunk_size": CHUNK,
+                                                                              "n_action_steps": CHUNK, **policy}},
+        "backbone",
+    )
+    inputs, outputs = features(sensor_keys)
+    config = plugin.make_config(inputs, outputs, sensor_keys, {"sensor": {}}, "cpu")
+    policy = plugin.build_policy(config)
+    pre, post = plugin.make_processors(config, stats({"observation.state": STATE_DIM, "action": ACTION_DIM}))
+    return plugin, policy, pre, post
+
+
+def batch(image_keys: list[str], size: int = 64, batch_size: int = 2, seed: int = 0) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    out = {k: torch.rand(batch_size, 3, size, size, generator=g) for k in image_keys}
+    out["observation.state"] = torch.rand(batch_size, STATE_DIM, generator=g)
+    out["action"] = torch.rand(batch_size, CHUNK, ACTION_DIM, generator=g)
+    out["task"] = ["pick up the cold can and put it in the bowl"] * batch_size
+    return out

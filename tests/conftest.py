@@ -1,0 +1,46 @@
+"""Shared fixtures: offline environment, Hydra compose helper, a tiny synthetic dataset."""
+
+from __future__ import annotations
+
+import os
+
+os.environ["HF_HUB_OFFLINE"] = "1"
+os.environ["WANDB_MODE"] = "offline"
+os.environ["WANDB_SILENT"] = "true"
+os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from hydra.core.global_hydra import GlobalHydra  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import DictConfig, open_dict  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+# Small enough for seconds, big enough for a train/val split by episode.
+TINY_DATA = ["data.episodes_per_task=2", "data.episode_length=12"]
+
+
+def compose_config(overrides: list[str], out_dir: Path | None = None) -> DictConfig:
+    """The config `python train.py <overrides>` would get, with Hydra's runtime fields set."""
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=overrides, return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    if out_dir is not None:
+        with open_dict(cfg):
+            cfg.hydra.runtime.output_dir = str(out_dir)
+    return cfg
+
+
+@pytest.fixture(scope="session")
+def data_dir(tmp_path_factory) -> Path:
+    """One data folder for the whole session: synthetic dataset and tiny model assets are made once."""
+    return tmp_path_factory.mktemp("data")
+
+
+@pytest.fixture(scope="session")
+def tiny_overrides(data_dir) -> list[str]:
+    return [f"data.dir={data_dir}", *TINY_DATA, "train.batch_size=2", "logger=csv"]

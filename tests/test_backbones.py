@@ -1,0 +1,135 @@
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from omnivla.backbones.base import PretrainedUnavailableError
+from omnivla.perception.pipeline import build_plugin
+from omnivla.registry import BACKBONES
+from tests.backbone_utils import batch, make_tiny
+
+SENSORS = ["observation.images.thermal", "observation.images.mmwave"]
+CAMERA = "observation.images.top"
+
+
+def vision_params(policy, backbone):
+    if backbone == "smolvla":
+        return policy.model.vlm_with_expert.get_vlm_model().vision_model.parameters()
+    return policy.model.paligemma_with_expert.paligemma.model.vision_tower.parameters()
+
+
+@pytest.fixture(scope="module")
+def assets(tmp_path_factory):
+    return tmp_path_factory.mktemp("models")
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_sensor_projectors_start_as_rgb_projector_and_train_while_vision_is_frozen(backbone, assets):
+    _, policy, pre, _ = make_tiny(backbone, SENSORS, assets)
+    rgb_state = policy.model.rgb_projector.state_dict()
+    assert set(policy.model.sensor_projectors) == {"thermal", "mmwave"}
+    for proj in policy.model.sensor_projectors.values():
+        for name, tensor in proj.state_dict().items():
+            torch.testing.assert_close(tensor, rgb_state[name], rtol=0, atol=0)
+        assert proj is not policy.model.rgb_projector
+
+    policy.train()
+    loss, _ = policy.forward(pre(batch([*SENSORS, CAMERA])))
+    loss.backward()
+    assert all(p.grad is None and not p.requires_grad for p in vision_params(policy, backbone))
+    for name, proj in policy.model.sensor_projectors.items():
+        grads = [p.grad for p in proj.parameters()]
+        assert all(g is not None and g.abs().sum() > 0 for g in grads), name
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_each_sensor_image_goes_through_its_own_projector(backbone, assets):
+    """Perturbing the thermal projector changes exactly the thermal image's tokens of the prefix."""
+    _, policy, pre, _ = make_tiny(backbone, SENSORS, assets)
+    policy.eval()
+    b = pre(batch([*SENSORS, CAMERA]))
+    prepare = policy.prepare_images if backbone == "smolvla" else policy._preprocess_images
+    images, img_masks = prepare(b)
+    lang = (b["observation.language.tokens"], b["observation.language.attention_mask"])
+    extra = {"state": policy.prepare_state(b)} if backbone == "smolvla" else {}
+
+    def prefix():
+        with torch.no_grad():
+            return policy.model.embed_prefix(images, img_masks, *lang, **extra)[0]
+
+    n = policy.model.embed_image(images[0], SENSORS[0]).shape[1]  # tokens per image
+    before = prefix()
+    with torch.no_grad():
+        for p in policy.model.sensor_projectors["thermal"].parameters():
+            p.add_(0.5)
+    after = prefix()
+    assert list(policy.model.image_keys) == [*SENSORS, CAMERA]  # token order: sensors, then cameras
+    assert not torch.allclose(after[:, :n], before[:, :n])
+    torch.testing.assert_close(after[:, n:], before[:, n:], rtol=0, atol=0)
+
+
+ROUND_TRIP = """
+import json, sys, torch
+sys.path.insert(0, {root!r})
+from lerobot.processor import PolicyProcessorPipeline
+from omnivla.registry import load_plugins
+load_plugins()
+from omnivla_plugins.backbones.{backbone} import {cls}
+from tests.backbone_utils import batch
+folder = {folder!r}
+policy = {cls}.from_pretrained(folder)
+pre = PolicyProcessorPipeline.from_pretrained(folder, config_filename="policy_preprocessor.json")
+b = batch({keys!r}); b.pop("action")
+torch.manual_seed(123)
+actions = policy.predict_action_chunk(pre(b))
+print(json.dumps(actions.tolist()))
+"""
+
+
+@pytest.mark.parametrize(("backbone", "cls"), [("smolvla", "OmniVLASmolVLAPolicy"), ("pi0", "OmniVLAPi0Policy")])
+def test_checkpoint_round_trip_in_a_fresh_process_gives_the_same_actions(backbone, cls, assets, tmp_path):
+    from tests.conftest import ROOT
+
+    _, policy, pre, post = make_tiny(backbone, SENSORS, assets)
+    with torch.no_grad():  # make the sensor projectors differ from the RGB one, as after training
+        for p in policy.model.sensor_projectors.parameters():
+            p.mul_(1.5)
+    folder = tmp_path / "policy"
+    policy.save_pretrained(folder)
+    pre.save_pretrained(folder)
+    post.save_pretrained(folder)
+    keys = [*SENSORS, CAMERA]
+    b = batch(keys)
+    b.pop("action")
+    policy.eval()
+    torch.manual_seed(123)
+    expected = policy.predict_action_chunk(pre(b))
+
+    script = ROUND_TRIP.format(root=str(ROOT), backbone=backbone, cls=cls, folder=str(folder), keys=keys)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    actions = torch.tensor(json.loads(out.stdout.strip().splitlines()[-1]))
+    torch.testing.assert_close(actions, expected, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_missing_image_is_named(backbone, assets):
+    _, policy, pre, _ = make_tiny(backbone, SENSORS, assets)
+    b = pre(batch([SENSORS[0], CAMERA]))
+    with pytest.raises(KeyError, match="observation.images.mmwave"):
+        policy.forward(b)
+
+
+@pytest.mark.parametrize(("backbone", "hub_id"), [("smolvla", "lerobot/smolvla_base"), ("pi0", "lerobot/pi0_base")])
+def test_unreachable_pretrained_id_fails_fast_with_instructions(backbone, hub_id, monkeypatch):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    plugin = build_plugin(BACKBONES, {"plugin": backbone, "pretrained": hub_id}, "backbone")
+    start = time.monotonic()
+    with pytest.raises(PretrainedUnavailableError) as err:
+        plugin.preflight()
+    assert time.monotonic() - start < 10
+    message = str(err.value)
+    assert hub_id in message and "--local-dir" in message and "python train.py" in message
