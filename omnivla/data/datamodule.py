@@ -109,16 +109,15 @@ class OmniVLADataModule(L.LightningDataModule):
     def _dataset(self, episodes: list[int]) -> PipelineDataset:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        from omnivla.data.frames import ChunkedFrames
+
         fps = self.meta.fps
-        delta = {"action": [i / fps for i in range(self.chunk_size)]}
-        ds = LeRobotDataset(
-            self.source.repo_id,
-            root=self.source.root,
-            episodes=episodes,
-            delta_timestamps=delta,
-            revision=self.source.revision,
-        )
-        return PipelineDataset(ds, self.pipeline)
+        source = {"repo_id": self.source.repo_id, "root": self.source.root, "revision": self.source.revision}
+        if self.meta.video_keys:  # lerobot's own path: decodes video frames, chunks actions by timestamp
+            delta = {"action": [i / fps for i in range(self.chunk_size)]}
+            return PipelineDataset(LeRobotDataset(**source, episodes=episodes, delta_timestamps=delta), self.pipeline)
+        frames = ChunkedFrames(LeRobotDataset(**source, episodes=episodes), self.chunk_size)
+        return PipelineDataset(frames, self.pipeline)
 
     def setup(self, stage: str | None = None) -> None:
         if self.train_set is not None:

@@ -43,6 +43,11 @@ class SyntheticSpec:
         return hashlib.sha1(blob.encode()).hexdigest()[:10]
 
 
+def episode_seed(spec: SyntheticSpec, repeat: int, task: str) -> int:
+    """Seed of the ``repeat``-th episode of ``task``; episodes are written task-interleaved in this order."""
+    return spec.seed * 100_003 + len(spec.tasks) * repeat + spec.tasks.index(task)
+
+
 def dataset_features(sensors: dict, image_size: tuple[int, int]) -> dict[str, dict]:
     """LeRobotDataset feature spec: top RGB camera, state, action, raw sensor streams, object labels."""
     h, w = image_size
@@ -78,7 +83,7 @@ def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
     with tqdm(total=total, desc="synthetic episodes", unit="ep") as bar:
         for i in range(spec.episodes_per_task):
             for task in spec.tasks:
-                episode = sim.run_episode(task, seed=spec.seed * 100_003 + len(spec.tasks) * i + spec.tasks.index(task))
+                episode = sim.run_episode(task, seed=episode_seed(spec, i, task))
                 for frame in episode.frames:
                     dataset.add_frame({**frame, "task": episode.task})
                 dataset.save_episode()

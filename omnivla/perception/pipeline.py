@@ -87,7 +87,7 @@ class SensorPipeline:
         """
         rgb = _to_uint8_hwc(sample[self.rgb_key])
         raw = {name: s.from_storage(np.asarray(sample[s.raw_key])) for name, s in self.sensors.items()}
-        observation = {k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor)}
+        observation = {k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor | np.ndarray)}
         images = self.images(rgb, raw, sample.get("task", ""), observation)
         out = {k: v for k, v in sample.items() if not k.startswith(("observation.sensors.", "observation.object"))}
         for name, image in images.items():

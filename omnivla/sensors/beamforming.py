@@ -60,10 +60,20 @@ def beam_power(snapshots: np.ndarray, steering: np.ndarray) -> np.ndarray:
     return y.real**2 + y.imag**2
 
 
+def summed_beam_power(snapshots: np.ndarray, steering: np.ndarray) -> np.ndarray:
+    """Σ_snapshots |Σ_k x_k exp(-jΦ_k)|² via the K x K sample covariance: (S, K) x (D, K) -> (D,).
+
+    Equal to ``beam_power(...).sum(0)`` but costs D K² instead of S D K, so many snapshots are cheap.
+    """
+    x = np.asarray(snapshots).reshape(-1, steering.shape[1])
+    cov = x.T @ x.conj()  # R_kl = Σ_s x_sk conj(x_sl)
+    return np.einsum("dk,kl,dl->d", steering, cov, steering.conj(), optimize=True).real
+
+
 def narrowband_map(
     x: np.ndarray, positions: np.ndarray, az_deg: np.ndarray, el_deg: np.ndarray, wavelength: float
 ) -> np.ndarray:
-    """Paper eq. 1 for one snapshot x (K,) or a batch (..., K): 20 log10 |Σ x_k e^{-jΦ_k}|, (..., n_el, n_az)."""
+    """Paper eq. 1 for x (K,) or a batch (..., K): 20 log10 |Σ x_k e^{-jΦ_k}| -> (..., n_el, n_az)."""
     steer = steering_matrix(positions, az_deg, el_deg, wavelength)
     amp = np.sqrt(beam_power(x, steer))
     out = 20.0 * np.log10(np.maximum(amp, np.finfo(np.float64).tiny))
@@ -75,7 +85,8 @@ def srp_power(spectra: np.ndarray, steering: np.ndarray) -> np.ndarray:
     spec = np.asarray(spectra)
     if spec.ndim != 3 or spec.shape[1:] != (steering.shape[0], steering.shape[2]):
         raise ValueError(
-            f"spectra must be (frames, {steering.shape[0]} bins, {steering.shape[2]} elements), got {spec.shape}"
+            f"spectra must be (frames, {steering.shape[0]} bins, {steering.shape[2]} elements), "
+            f"got {spec.shape}"
         )
     # One batched matmul per frequency bin: (B, F, K) @ (B, K, D) -> (B, F, D).
     y = np.matmul(spec.transpose(1, 0, 2), steering.transpose(0, 2, 1))

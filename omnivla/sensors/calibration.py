@@ -24,7 +24,7 @@ A calibration file may hold one calibration, or one per sensor keyed by sensor n
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -62,7 +62,9 @@ class RotateCropResize:
     def from_dict(cls, data: Mapping[str, Any], source: str = "calibration") -> RotateCropResize:
         """Build from a mapping; errors name ``source`` (e.g. the file and sensor) and the offending field."""
         if not isinstance(data, Mapping):
-            raise CalibrationError(f"{source}: expected a mapping with fields {FIELDS}, got {type(data).__name__}")
+            raise CalibrationError(
+                f"{source}: expected a mapping with fields {FIELDS}, got {type(data).__name__}"
+            )
         unknown = sorted(set(map(str, data)) - set(FIELDS))
         if unknown:
             raise CalibrationError(f"{source}: unknown field(s) {unknown}; allowed fields: {list(FIELDS)}")
@@ -77,7 +79,11 @@ class RotateCropResize:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return {"rotation_deg": self.rotation_deg, "crop": list(self.crop), "interpolation": self.interpolation}
+        return {
+            "rotation_deg": self.rotation_deg,
+            "crop": list(self.crop),
+            "interpolation": self.interpolation,
+        }
 
     def inverse_matrix(self, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
         """2x3 affine taking an RGB pixel (u, v) to the sensor pixel (col, row) it samples (pixel centres)."""
@@ -93,7 +99,9 @@ class RotateCropResize:
             ]
         )
         # rotated -> source: inverse of cv2's counter-clockwise rotation about the image centre.
-        rot = np.vstack([cv2.getRotationMatrix2D(((cols - 1) / 2, (rows - 1) / 2), self.rotation_deg, 1.0), [0, 0, 1]])
+        rot = np.vstack(
+            [cv2.getRotationMatrix2D(((cols - 1) / 2, (rows - 1) / 2), self.rotation_deg, 1.0), [0, 0, 1]]
+        )
         return (np.linalg.inv(rot) @ a)[:2]
 
     def sensor_to_rgb(
@@ -105,7 +113,7 @@ class RotateCropResize:
         return float(u), float(v)
 
     def apply(self, values: np.ndarray, image_hw: tuple[int, int]) -> np.ndarray:
-        """Sensor image float (rows, cols) -> float32 (H, W) in the RGB frame, NaN outside the sensor's FOV."""
+        """Sensor image (rows, cols) -> float32 (H, W) in the RGB frame, NaN outside the sensor's FOV."""
         src = np.asarray(values, dtype=np.float32)
         if src.ndim != 2:
             raise ValueError(f"calibration input must be 2-D (rows, cols), got shape {src.shape}")
@@ -123,7 +131,9 @@ class RotateCropResize:
         return out
 
 
-def load_calibration(path_or_dict: str | Path | Mapping[str, Any] | RotateCropResize, sensor_name: str) -> RotateCropResize:
+def load_calibration(
+    path_or_dict: str | Path | Mapping[str, Any] | RotateCropResize, sensor_name: str
+) -> RotateCropResize:
     """A calibration from a dict, a RotateCropResize, or a YAML file (one calibration or one per sensor)."""
     if isinstance(path_or_dict, RotateCropResize):
         return path_or_dict
@@ -162,7 +172,7 @@ def _plain(data: Any) -> Any:
     """Mapping/sequence containers (e.g. OmegaConf DictConfig/ListConfig) -> plain dict/list."""
     if isinstance(data, Mapping):
         return {str(k): _plain(v) for k, v in data.items()}
-    if isinstance(data, list | tuple) or (hasattr(data, "__iter__") and type(data).__name__ == "ListConfig"):
+    if isinstance(data, Sequence) and not isinstance(data, str | bytes):
         return [_plain(v) for v in data]
     return data
 
@@ -191,5 +201,7 @@ def _check_crop(value: Any, source: str) -> tuple[float, float, float, float]:
 
 def _check_interpolation(value: Any, source: str) -> str:
     if value not in _INTERPOLATION:
-        raise CalibrationError(f"{source}: field 'interpolation' must be one of {sorted(_INTERPOLATION)}, got {value!r}")
+        raise CalibrationError(
+            f"{source}: field 'interpolation' must be one of {sorted(_INTERPOLATION)}, got {value!r}"
+        )
     return str(value)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import cv2
 import numpy as np
@@ -24,7 +24,7 @@ COLORMAPS: dict[str, int] = {
 }
 
 
-@lru_cache(maxsize=None)
+@cache
 def colormap_lut(name: str) -> np.ndarray:
     """256-entry RGB lookup table, uint8 (256, 3), for an OpenCV colormap name."""
     if name not in COLORMAPS:
@@ -46,7 +46,9 @@ class FixedColormap:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.vmin) and np.isfinite(self.vmax) and self.vmax > self.vmin):
-            raise ValueError(f"colormap range needs finite vmin < vmax, got vmin={self.vmin}, vmax={self.vmax}")
+            raise ValueError(
+                f"colormap range needs finite vmin < vmax, got vmin={self.vmin}, vmax={self.vmax}"
+            )
         colormap_lut(self.name)  # validates the name
         color = tuple(int(c) for c in self.nan_color)
         if len(color) != 3 or not all(0 <= c <= 255 for c in color):

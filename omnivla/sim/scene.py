@@ -117,7 +117,13 @@ class Scene:
 
 # --------------------------------------------------------------------------------------------------------
 # Sensor mounts of the synthetic rig (metres, degrees). The plugins' defaults mirror these.
-THERMAL_MOUNT = {"mount_xyz": (0.03, -0.02, 0.75), "mount_yaw_deg": 10.0, "fov_deg": 55.0, "rows": 24, "cols": 32}
+THERMAL_MOUNT = {
+    "mount_xyz": (0.03, -0.02, 0.75),
+    "mount_yaw_deg": 10.0,
+    "fov_deg": 55.0,
+    "rows": 24,
+    "cols": 32,
+}
 MMWAVE_MOUNT = {"mount_xyz": (-0.04, -0.03, 0.60)}
 ACOUSTIC_MOUNT = {"mount_xyz": (0.04, 0.03, 0.55)}
 #: height of the plane the calibration is fitted for (about the objects' top surfaces)
@@ -181,13 +187,15 @@ def pinhole_calibration(
 
 
 def world_to_array(points: np.ndarray, mount_xyz: tuple[float, float, float]) -> np.ndarray:
-    """World points (N, 3) -> coordinates in a down-looking array's frame (x, y in-plane, z along boresight)."""
+    """World points (N, 3) -> a down-looking array's frame (x, y in the array plane, z along boresight)."""
     m = np.asarray(mount_xyz, dtype=np.float64)
     p = np.asarray(points, dtype=np.float64)
     return np.stack([p[..., 0] - m[0], p[..., 1] - m[1], m[2] - p[..., 2]], axis=-1)
 
 
-def world_to_angles(points: np.ndarray, mount_xyz: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+def world_to_angles(
+    points: np.ndarray, mount_xyz: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray]:
     """Azimuth and elevation (degrees, eq. 1 convention) of world points seen from a down-looking array."""
     a = world_to_array(points, mount_xyz)
     az = np.degrees(np.arctan2(a[..., 0], a[..., 2]))

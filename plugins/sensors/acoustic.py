@@ -53,7 +53,7 @@ class MicArray(SensorPlugin):
         floor_db: float = -120.0,
         noise_std: float = 0.02,
         mount_xyz: Sequence[float] = (0.04, 0.03, 0.55),
-        vmin: float = -6.0,
+        vmin: float = -4.0,
         vmax: float = 6.0,
         colormap: str = "turbo",
         nan_color: Sequence[int] = (0, 0, 0),
@@ -62,7 +62,10 @@ class MicArray(SensorPlugin):
         if int(n_mics) < 2:
             raise ValueError(f"n_mics must be >= 2, got {n_mics}")
         if not 0 < f_min_hz < f_max_hz <= sample_rate / 2:
-            raise ValueError(f"f_min_hz/f_max_hz: need 0 < f_min_hz < f_max_hz <= sample_rate/2, got {f_min_hz}, {f_max_hz}")
+            raise ValueError(
+                f"f_min_hz/f_max_hz: need 0 < f_min_hz < f_max_hz <= sample_rate/2, "
+                f"got {f_min_hz}, {f_max_hz}"
+            )
         if int(hop) < 1 or int(n_fft) < 2:
             raise ValueError(f"n_fft must be >= 2 and hop >= 1, got n_fft={n_fft}, hop={hop}")
         self.n_mics, self.radius_m = int(n_mics), float(radius_m)
@@ -124,7 +127,9 @@ class MicArray(SensorPlugin):
         return self._map(power_to_db(power, self.floor_db).reshape(shape), flags)
 
     def _map(self, values: np.ndarray, flags: set[str]) -> SensorMap:
-        return SensorMap(values, "dB", "angular", self.azimuth_deg.copy(), self.elevation_deg.copy(), frozenset(flags))
+        return SensorMap(
+            values, "dB", "angular", self.azimuth_deg.copy(), self.elevation_deg.copy(), frozenset(flags)
+        )
 
     def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
         """Angular map shown with elevation up (row 0 = highest elevation), then rotate + crop + resize."""
@@ -154,7 +159,11 @@ class MicArray(SensorPlugin):
                 b = int(round(f * n / self.sample_rate))
                 if 0 < b < freqs.size - 1:
                     spec[b] += obj.sound_amplitude * n / 2 * np.exp(1j * ph)
-            total += spec[None, :] * np.exp(-2j * np.pi * freqs[None, :] * r[:, None] / self.speed_of_sound) / r[:, None]
+            total += (
+                spec[None, :]
+                * np.exp(-2j * np.pi * freqs[None, :] * r[:, None] / self.speed_of_sound)
+                / r[:, None]
+            )
         audio = np.fft.irfft(total, n=n, axis=1).T  # (n, K)
         rng = np.random.default_rng([scene.noise_seed, zlib.crc32(b"acoustic")])
         audio = audio + rng.normal(0.0, self.noise_std, audio.shape)

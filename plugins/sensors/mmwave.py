@@ -6,7 +6,8 @@ so range bin k holds range k ΔR and the phase grows with distance. Eq. 1 expect
 towards the source (exp(+jΦ_k)), so the range-FFT snapshots are conjugated before beamforming.
 
 Board: n_rx receivers along x and n_tx transmitters along y, all λ/2 apart, so the virtual array
-(tx + rx) is an n_rx x n_tx planar λ/2 grid that resolves azimuth and elevation.
+(tx + rx) is an n_rx x n_tx planar λ/2 grid that resolves azimuth and elevation (default 3 TX x 4 RX, 12
+virtual elements like an IWR6843AOP-class board; 2 TX would leave elevation nearly unresolved).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
-from omnivla.sensors.beamforming import SPEED_OF_LIGHT, beam_power, power_to_db, steering_matrix
+from omnivla.sensors.beamforming import SPEED_OF_LIGHT, power_to_db, steering_matrix, summed_beam_power
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import FixedColormap
 from omnivla.sim.scene import Scene, world_to_array
@@ -42,7 +43,7 @@ class MmWaveRadar(SensorPlugin):
 
     def __init__(
         self,
-        n_tx: int = 2,
+        n_tx: int = 3,
         n_rx: int = 4,
         n_chirps: int = 16,
         n_samples: int = 64,
@@ -60,8 +61,8 @@ class MmWaveRadar(SensorPlugin):
         floor_db: float = -120.0,
         noise_std: float = 0.05,
         mount_xyz: Sequence[float] = (-0.04, -0.03, 0.60),
-        vmin: float = -10.0,
-        vmax: float = 20.0,
+        vmin: float = -15.0,
+        vmax: float = 15.0,
         colormap: str = "jet",
         nan_color: Sequence[int] = (0, 0, 0),
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
@@ -69,7 +70,12 @@ class MmWaveRadar(SensorPlugin):
         for name, v in (("n_tx", n_tx), ("n_rx", n_rx), ("n_chirps", n_chirps), ("n_samples", n_samples)):
             if int(v) < 1:
                 raise ValueError(f"{name} must be >= 1, got {v}")
-        self.n_tx, self.n_rx, self.n_chirps, self.n_samples = int(n_tx), int(n_rx), int(n_chirps), int(n_samples)
+        self.n_tx, self.n_rx, self.n_chirps, self.n_samples = (
+            int(n_tx),
+            int(n_rx),
+            int(n_chirps),
+            int(n_samples),
+        )
         self.start_freq_hz = float(start_freq_ghz) * 1e9
         self.bandwidth_hz = float(bandwidth_ghz) * 1e9
         self.range_resolution = SPEED_OF_LIGHT / (2 * self.bandwidth_hz)
@@ -84,10 +90,16 @@ class MmWaveRadar(SensorPlugin):
         self.calibration = load_calibration(calibration, "mmwave")
 
         half = self.wavelength / 2
-        self.rx_positions = np.stack([(np.arange(self.n_rx) - (self.n_rx - 1) / 2) * half, np.zeros(self.n_rx)], 1)
-        self.tx_positions = np.stack([np.zeros(self.n_tx), (np.arange(self.n_tx) - (self.n_tx - 1) / 2) * half], 1)
+        self.rx_positions = np.stack(
+            [(np.arange(self.n_rx) - (self.n_rx - 1) / 2) * half, np.zeros(self.n_rx)], 1
+        )
+        self.tx_positions = np.stack(
+            [np.zeros(self.n_tx), (np.arange(self.n_tx) - (self.n_tx - 1) / 2) * half], 1
+        )
         #: virtual array (K = n_tx * n_rx, 2), tx-major: row m * n_rx + n is TX m with RX n
-        self.element_positions = (self.tx_positions[:, None, :] + self.rx_positions[None, :, :]).reshape(-1, 2)
+        self.element_positions = (self.tx_positions[:, None, :] + self.rx_positions[None, :, :]).reshape(
+            -1, 2
+        )
         ranges = np.arange(self.n_samples) * self.range_resolution
         self.range_bins = np.flatnonzero((ranges >= self.min_range_m) & (ranges <= self.max_range_m))
         if self.range_bins.size == 0:
@@ -97,7 +109,9 @@ class MmWaveRadar(SensorPlugin):
             )
         self._window = np.hanning(self.n_samples).astype(np.float32)
         self._window_gain = float(self._window.sum())
-        self._steering = steering_matrix(self.element_positions, self.azimuth_deg, self.elevation_deg, self.wavelength)
+        self._steering = steering_matrix(
+            self.element_positions, self.azimuth_deg, self.elevation_deg, self.wavelength
+        )
 
     @property
     def wavelength(self) -> float:
@@ -119,15 +133,18 @@ class MmWaveRadar(SensorPlugin):
     def from_storage(self, stored: np.ndarray) -> np.ndarray:
         s = np.asarray(stored, dtype=np.float32)
         if s.shape[-1:] != (2,):
-            raise ValueError(f"stored mmwave frame needs a trailing (real, imag) axis of 2, got shape {s.shape}")
+            raise ValueError(
+                f"stored mmwave frame needs a trailing (real, imag) axis of 2, got shape {s.shape}"
+            )
         return (s[..., 0] + 1j * s[..., 1]).astype(np.complex64)
 
     def preprocess(self, raw: np.ndarray) -> SensorMap:
         x = np.asarray(raw)
         if not np.iscomplexobj(x):
             raise ValueError(
-                f"raw: mmwave ADC frame must be complex (n_tx, n_rx, n_chirps, n_samples) = {self.raw_shape}, "
-                f"got real dtype {x.dtype} with shape {x.shape}; stored frames go through from_storage() first"
+                f"raw: mmwave ADC frame must be complex (n_tx, n_rx, n_chirps, n_samples) = "
+                f"{self.raw_shape}, got real dtype {x.dtype} with shape {x.shape}; "
+                "stored frames go through from_storage() first"
             )
         if x.shape != self.raw_shape:
             raise ValueError(
@@ -144,13 +161,25 @@ class MmWaveRadar(SensorPlugin):
             flags.add("silent")
         if self.clutter_removal:
             x = x - x.mean(axis=2, keepdims=True)
-        spec = np.fft.fft(x * self._window, axis=-1)[..., self.range_bins] / self._window_gain
+        spec = self._range_fft(x)[..., self.range_bins]
         k = self.n_tx * self.n_rx
         snapshots = np.conj(spec.reshape(k, -1).T)  # (chirps * gated bins, K)
-        power = beam_power(snapshots, self._steering).reshape(self.n_chirps, -1, self._steering.shape[0])
-        power = power.sum(axis=1).mean(axis=0) / k**2  # sum over range bins, mean over chirps
+        # sum over gated range bins, mean over chirps
+        power = summed_beam_power(snapshots, self._steering) / (self.n_chirps * k**2)
         values = power_to_db(power, self.floor_db).reshape(len(self.elevation_deg), len(self.azimuth_deg))
-        return SensorMap(values, "dB", "angular", self.azimuth_deg.copy(), self.elevation_deg.copy(), frozenset(flags))
+        return SensorMap(
+            values, "dB", "angular", self.azimuth_deg.copy(), self.elevation_deg.copy(), frozenset(flags)
+        )
+
+    def range_profile(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ranges_m, power) over all range bins, power summed over elements and averaged over chirps."""
+        spec = self._range_fft(np.asarray(raw, dtype=np.complex64))
+        power = (np.abs(spec) ** 2).sum(axis=(0, 1)).mean(axis=0)
+        return np.arange(self.n_samples) * self.range_resolution, power
+
+    def _range_fft(self, x: np.ndarray) -> np.ndarray:
+        """Hann-windowed FFT over fast time, scaled so a unit-amplitude return peaks at 1."""
+        return np.fft.fft(x * self._window, axis=-1) / self._window_gain
 
     def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
         """Angular map shown with elevation up (row 0 = highest elevation), then rotate + crop + resize."""

@@ -22,7 +22,7 @@ DEFAULT_CALIBRATION = {"rotation_deg": 10.0, "crop": [0.0774, -0.0464, 0.8458, 0
 
 @SENSORS.register("thermal")
 class ThermalCamera(SensorPlugin):
-    """Thermal raster in °C. ``mount_*``, ``fov_deg``, ``noise_c`` and ``blur_sigma_px`` only feed ``simulate``."""
+    """Thermal raster in °C. The mount, FOV, noise and blur parameters feed only ``simulate``."""
 
     unit = "degC"
 

@@ -1,0 +1,393 @@
+"""Lightweight synthetic tabletop (no physics engine) with three tasks only a non-RGB sense can solve.
+
+- ``thermal``: 2-3 identical cans, one cold (the others warm) -> "pick up the cold can and put it in the bowl"
+- ``mmwave``: 2-3 identical closed cardboard boxes, one holds a (metal) object -> "open the box that has
+  something inside"
+- ``acoustic``: 2-3 identical cloths, one covers a ringing phone -> "pull the cloth off the ringing phone"
+
+The RGB renderer draws only what a camera would see of the candidates, which is identical for all of them:
+hidden contents (the item in a box, the phone under a cloth) and temperatures are never drawn, even after
+manipulation, so the RGB stream carries no information about the hidden state. ``swap_hidden=True`` keeps
+the placement and gives the hidden state to another candidate: frame 0 (before the expert moves) is
+byte-identical, and every frame's RGB is a function of the visible geometry only.
+
+A scripted expert with privileged knowledge moves the gripper through keyframes (approach, descend, grasp,
+lift/move); state and action are float32 (x, y, z, opening), action = the next commanded state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from omnivla.sensors.base import SensorPlugin
+from omnivla.sim.scene import WORKSPACE, Gripper, Scene, SceneObject, Workspace
+
+TASKS = ("thermal", "mmwave", "acoustic")
+INSTRUCTIONS = {
+    "thermal": "pick up the cold can and put it in the bowl",
+    "mmwave": "open the box that has something inside",
+    "acoustic": "pull the cloth off the ringing phone",
+}
+RGB_KEY = "observation.images.top"
+LABELS_KEY = "observation.object_labels"
+
+HOME = (0.0, -0.27, 0.25, 1.0)
+TABLE_RGB = (120, 104, 88)
+#: where candidates are placed (inside every sensor's field of view)
+PLACEMENT = Workspace(xmin=-0.2, xmax=0.2, ymin=-0.15, ymax=0.2)
+AMBIENT_C = 24.0
+GRIPPABLE = {"thermal": "can", "mmwave": "lid", "acoustic": "cloth"}
+
+# Object kinds: footprint, height, look, radar amplitude. Temperatures and sounds are set per task.
+_KINDS: dict[str, dict] = {
+    "can": {
+        "shape": "disc",
+        "size": (0.033, 0.033),
+        "z_top": 0.12,
+        "rgb": (200, 48, 44),
+        "radar_amplitude": 0.5,
+    },
+    "bowl": {
+        "shape": "disc",
+        "size": (0.075, 0.075),
+        "z_top": 0.06,
+        "rgb": (226, 226, 232),
+        "radar_amplitude": 0.15,
+    },
+    "box": {
+        "shape": "rect",
+        "size": (0.062, 0.062),
+        "z_top": 0.10,
+        "rgb": (122, 86, 52),
+        "radar_amplitude": 0.03,
+    },
+    "lid": {
+        "shape": "rect",
+        "size": (0.066, 0.066),
+        "z_top": 0.105,
+        "rgb": (188, 142, 92),
+        "radar_amplitude": 0.02,
+    },
+    "item": {"shape": "disc", "size": (0.028, 0.028), "z_top": 0.05, "rgb": None, "radar_amplitude": 1.0},
+    "cloth": {
+        "shape": "rect",
+        "size": (0.07, 0.062),
+        "z_top": 0.025,
+        "rgb": (72, 106, 166),
+        "radar_amplitude": 0.01,
+    },
+    "phone": {"shape": "rect", "size": (0.03, 0.05), "z_top": 0.012, "rgb": None, "radar_amplitude": 0.3},
+}
+PHONE_TONES_HZ = (2000.0, 2800.0, 3600.0)
+
+
+@dataclass
+class Episode:
+    """One expert episode; ``frames`` follow the dataset keys, ``scenes`` are the world snapshots per step."""
+
+    task: str
+    task_name: str
+    seed: int
+    target: int
+    success: bool
+    fps: int
+    frames: list[dict[str, np.ndarray]] = field(default_factory=list)
+    scenes: list[Scene] = field(default_factory=list)
+
+
+@dataclass
+class _Setup:
+    objects: list[SceneObject]
+    target: int
+    keyframes: list[tuple[float, float, float, float]]
+    weights: list[float]
+
+
+class TabletopSim:
+    """Runs scripted expert episodes and records RGB, state, action, every sensor's raw frame and masks."""
+
+    def __init__(
+        self,
+        sensors: dict[str, SensorPlugin],
+        image_size: tuple[int, int] = (64, 64),
+        episode_length: int = 30,
+        fps: int = 10,
+    ) -> None:
+        if episode_length < 2:
+            raise ValueError(f"episode_length must be >= 2, got {episode_length}")
+        self.sensors = dict(sensors)
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.episode_length = int(episode_length)
+        self.fps = int(fps)
+        self.workspace = WORKSPACE
+        self._background = np.empty((*self.image_size, 3), dtype=np.uint8)
+        self._background[:] = TABLE_RGB
+
+    # ---------------------------------------------------------------------------------------------- public
+    def run_episode(self, task: str, seed: int, swap_hidden: bool = False) -> Episode:
+        if task not in TASKS:
+            raise ValueError(f"unknown task '{task}'; tasks: {', '.join(TASKS)}")
+        setup = _SETUPS[task](np.random.default_rng([int(seed), TASKS.index(task)]), swap_hidden)
+        traj = _interpolate(setup.keyframes, setup.weights, self.episode_length)
+        objects = list(setup.objects)
+        rest_z = [o.z_top for o in objects]
+        grip_kind = GRIPPABLE[task]
+        attached: tuple[int, float, float, float] | None = None  # (index, dx, dy, grasp z)
+        manipulated: set[int] = set()
+        prev_open = traj[0, 3]
+        ep = Episode(INSTRUCTIONS[task], task, int(seed), setup.target, False, self.fps)
+        for t in range(self.episode_length):
+            g = Gripper(*(float(v) for v in traj[t]))
+            if attached is not None and g.opening > 0.5:  # release: the object rests where it is
+                i = attached[0]
+                objects[i] = objects[i].moved(z_top=rest_z[i])
+                attached = None
+            elif attached is None and g.opening <= 0.5 < prev_open:  # just closed: grasp what is below
+                i = self._grasp_candidate(objects, g, grip_kind)
+                if i is not None:
+                    attached = (i, objects[i].x - g.x, objects[i].y - g.y, g.z)
+                    manipulated.add(i)
+            if attached is not None:
+                i, dx, dy, gz = attached
+                objects[i] = objects[i].moved(x=g.x + dx, y=g.y + dy, z_top=rest_z[i] + max(0.0, g.z - gz))
+            prev_open = g.opening
+            seed_t = int(np.random.SeedSequence([int(seed), t, TASKS.index(task)]).generate_state(1)[0])
+            scene = Scene(task, tuple(objects), g, AMBIENT_C, seed_t, self.workspace)
+            frame = {
+                RGB_KEY: self.render_rgb(scene),
+                "observation.state": traj[t].copy(),
+                "action": traj[min(t + 1, self.episode_length - 1)].copy(),
+                LABELS_KEY: self.render_labels(scene),
+            }
+            for sensor in self.sensors.values():
+                frame[sensor.raw_key] = sensor.to_storage(sensor.simulate(scene))
+            ep.frames.append(frame)
+            ep.scenes.append(scene)
+        ep.success = _success(task, setup, objects, rest_z, manipulated, attached)
+        return ep
+
+    def render_rgb(self, scene: Scene) -> np.ndarray:
+        """Top-down RGB: visible objects bottom to top, then the gripper marker. Never uses hidden state."""
+        img = self._background.copy()
+        for obj in scene.by_height():
+            if obj.rgb is not None:
+                self._draw_object(img, obj)
+        self._draw_gripper(img, scene.gripper)
+        return img
+
+    def render_labels(self, scene: Scene) -> np.ndarray:
+        """uint8 (H, W): k where candidate k is the top-most visible object, 0 elsewhere."""
+        lab = np.zeros(self.image_size, dtype=np.uint8)
+        for obj in scene.by_height():
+            if obj.rgb is not None:
+                self._fill(lab, obj, int(obj.label), cv2.LINE_8)
+        return lab
+
+    # ------------------------------------------------------------------------------------------- drawing
+    _SHIFT = 4  # cv2 sub-pixel bits
+
+    def _px(self, x: float, y: float) -> tuple[int, int]:
+        u, v = self.workspace.world_to_pixel(x, y, self.image_size)
+        s = 1 << self._SHIFT
+        return int(round(float(u) * s)), int(round(float(v) * s))
+
+    def _len(self, d: float) -> int:
+        return int(round(self.workspace.metres_to_pixels(d, self.image_size) * (1 << self._SHIFT)))
+
+    def _fill(self, img: np.ndarray, obj: SceneObject, color, line: int, scale: float = 1.0) -> None:
+        c = self._px(obj.x, obj.y)
+        if obj.shape == "disc":
+            cv2.circle(img, c, self._len(obj.size[0] * scale), color, -1, line, self._SHIFT)
+        else:
+            hx, hy = self._len(obj.size[0] * scale), self._len(obj.size[1] * scale)
+            cv2.rectangle(img, (c[0] - hx, c[1] - hy), (c[0] + hx, c[1] + hy), color, -1, line, self._SHIFT)
+
+    def _draw_object(self, img: np.ndarray, obj: SceneObject) -> None:
+        rgb = obj.rgb
+        dark = tuple(int(v * 0.7) for v in rgb)
+        light = tuple(min(255, int(v * 1.2) + 20) for v in rgb)
+        aa = cv2.LINE_AA
+        if obj.name == "can":
+            self._fill(img, obj, dark, aa)
+            self._fill(img, obj, rgb, aa, 0.8)
+            self._fill(img, obj, light, aa, 0.35)  # the can's top/tab
+        elif obj.name == "bowl":
+            self._fill(img, obj, rgb, aa)
+            self._fill(img, obj, dark, aa, 0.7)
+        elif obj.name == "lid":
+            self._fill(img, obj, dark, aa)
+            self._fill(img, obj, rgb, aa, 0.9)
+            c, w = self._px(obj.x, obj.y), self._len(obj.size[0] * 0.9)
+            cv2.line(img, (c[0] - w, c[1]), (c[0] + w, c[1]), (214, 196, 150), 1, aa, self._SHIFT)  # tape
+        else:
+            self._fill(img, obj, dark, aa)
+            self._fill(img, obj, rgb, aa, 0.85)
+
+    def _draw_gripper(self, img: np.ndarray, g: Gripper) -> None:
+        c = self._px(g.x, g.y)
+        size = 0.012 + 0.04 * max(g.z, 0.0)  # higher gripper -> larger marker (closer to the camera)
+        cv2.circle(img, c, self._len(size), (40, 40, 40), 1, cv2.LINE_AA, self._SHIFT)
+        half = self._len(0.006 + 0.018 * g.opening)
+        fw, fh = self._len(0.004), self._len(0.01)
+        for sx in (-1, 1):
+            x = c[0] + sx * half
+            cv2.rectangle(
+                img, (x - fw, c[1] - fh), (x + fw, c[1] + fh), (30, 30, 30), -1, cv2.LINE_AA, self._SHIFT
+            )
+
+    @staticmethod
+    def _grasp_candidate(objects: list[SceneObject], g: Gripper, kind: str) -> int | None:
+        best, best_d = None, 0.035
+        for i, o in enumerate(objects):
+            d = float(np.hypot(o.x - g.x, o.y - g.y))
+            if o.name == kind and d <= best_d and g.z <= o.z_top + 0.03:
+                best, best_d = i, d
+        return best
+
+
+# ------------------------------------------------------------------------------------------------- tasks
+def _kind(name: str, x: float, y: float, label: int = 0, **extra) -> SceneObject:
+    return SceneObject(name=name, x=float(x), y=float(y), label=label, **{**_KINDS[name], **extra})
+
+
+def _place(rng: np.random.Generator, radii: list[float], margin: float = 0.02) -> list[tuple[float, float]]:
+    """Non-overlapping centres in PLACEMENT (rejection sampling; deterministic for a given rng)."""
+    area = PLACEMENT
+    for _ in range(200):
+        pts: list[tuple[float, float]] = []
+        for r in radii:
+            for _ in range(100):
+                p = (rng.uniform(area.xmin, area.xmax), rng.uniform(area.ymin, area.ymax))
+                if all(
+                    np.hypot(p[0] - q[0], p[1] - q[1]) >= r + rq + margin
+                    for q, rq in zip(pts, radii, strict=False)
+                ):
+                    pts.append(p)
+                    break
+            else:
+                break
+        if len(pts) == len(radii):
+            return pts
+    raise RuntimeError(f"could not place {len(radii)} objects without overlap")
+
+
+def _bounding_radius(name: str) -> float:
+    return float(
+        np.hypot(*_KINDS[name]["size"]) if _KINDS[name]["shape"] == "rect" else _KINDS[name]["size"][0]
+    )
+
+
+def _choose(rng: np.random.Generator, n: int, swap: bool) -> int:
+    h = int(rng.integers(n))
+    return (h + 1) % n if swap else h
+
+
+def _setup_thermal(rng: np.random.Generator, swap: bool) -> _Setup:
+    n = int(rng.integers(2, 4))
+    pts = _place(rng, [_bounding_radius("can")] * n + [_bounding_radius("bowl")], margin=0.04)
+    cold_c = float(rng.uniform(15.5, 18.0))
+    warm_c = rng.uniform(36.0, 42.0, size=n)
+    h = _choose(rng, n, swap)
+    cans = [
+        _kind("can", *pts[i], label=i + 1, temperature_c=cold_c if i == h else float(warm_c[i]))
+        for i in range(n)
+    ]
+    bowl = _kind("bowl", *pts[n])
+    (cx, cy), (bx, by) = pts[h], pts[n]
+    keys = [
+        HOME,
+        (cx, cy, 0.20, 1.0),
+        (cx, cy, 0.075, 1.0),
+        (cx, cy, 0.075, 0.0),
+        (cx, cy, 0.22, 0.0),
+        (bx, by, 0.22, 0.0),
+        (bx, by, 0.15, 0.0),
+        (bx, by, 0.15, 1.0),
+        (bx, by, 0.22, 1.0),
+    ]
+    return _Setup([bowl, *cans], h + 1, keys, [5, 2, 1.5, 1.5, 3, 1.5, 1.2, 1.3])
+
+
+def _setup_mmwave(rng: np.random.Generator, swap: bool) -> _Setup:
+    n = int(rng.integers(2, 4))
+    pts = _place(rng, [_bounding_radius("lid")] * n, margin=0.03)
+    offsets = rng.uniform(-0.02, 0.02, size=(n, 2))
+    h = _choose(rng, n, swap)
+    objs = []
+    for i, (x, y) in enumerate(pts):
+        objs += [_kind("box", x, y, label=i + 1), _kind("lid", x, y, label=i + 1)]
+    objs.append(_kind("item", pts[h][0] + offsets[h, 0], pts[h][1] + offsets[h, 1]))
+    lx, ly = pts[h]
+    keys = [
+        HOME,
+        (lx, ly, 0.20, 1.0),
+        (lx, ly, 0.11, 1.0),
+        (lx, ly, 0.11, 0.0),
+        (lx, ly, 0.30, 0.0),
+        (lx, ly, 0.30, 0.0),
+    ]
+    return _Setup(objs, h + 1, keys, [5, 2, 1.5, 3, 2.5])
+
+
+def _setup_acoustic(rng: np.random.Generator, swap: bool) -> _Setup:
+    n = int(rng.integers(2, 4))
+    pts = _place(rng, [_bounding_radius("cloth")] * n, margin=0.03)
+    offsets = rng.uniform(-0.01, 0.01, size=(n, 2))
+    phases = tuple(float(p) for p in rng.uniform(0, 2 * np.pi, size=len(PHONE_TONES_HZ)))
+    h = _choose(rng, n, swap)
+    phone = _kind(
+        "phone",
+        pts[h][0] + offsets[h, 0],
+        pts[h][1] + offsets[h, 1],
+        tones_hz=PHONE_TONES_HZ,
+        sound_amplitude=1.0,
+        tone_phases=phases,
+    )
+    cloths = [_kind("cloth", x, y, label=i + 1) for i, (x, y) in enumerate(pts)]
+    cx, cy = pts[h]
+    ey = max(cy - 0.17, WORKSPACE.ymin + 0.03)
+    keys = [
+        HOME,
+        (cx, cy, 0.15, 1.0),
+        (cx, cy, 0.03, 1.0),
+        (cx, cy, 0.03, 0.0),
+        (cx, ey, 0.06, 0.0),
+        (cx, ey, 0.06, 0.0),
+    ]
+    return _Setup([phone, *cloths], h + 1, keys, [5, 2, 1.5, 3, 2.5])
+
+
+_SETUPS = {"thermal": _setup_thermal, "mmwave": _setup_mmwave, "acoustic": _setup_acoustic}
+
+
+def _interpolate(keys: list[tuple[float, ...]], weights: list[float], length: int) -> np.ndarray:
+    """Piecewise-linear trajectory through the keyframes, segment durations proportional to ``weights``."""
+    k = np.asarray(keys, dtype=np.float64)
+    bounds = np.rint(np.concatenate([[0], np.cumsum(weights)]) / np.sum(weights) * (length - 1))
+    t = np.arange(length)
+    out = np.stack([np.interp(t, bounds, k[:, j]) for j in range(k.shape[1])], axis=1)
+    return out.astype(np.float32)
+
+
+def _success(
+    task: str, setup: _Setup, objects: list[SceneObject], rest_z: list[float], manipulated: set[int], attached
+) -> bool:
+    """Did the expert manipulate exactly the target candidate and reach the task's goal?"""
+    labels = {objects[i].label for i in manipulated}
+    if labels != {setup.target}:
+        return False
+    start = {i: (o.x, o.y) for i, o in enumerate(setup.objects)}
+    (i,) = manipulated
+    obj = objects[i]
+    if task == "thermal":
+        bowl = next(o for o in objects if o.name == "bowl")
+        return attached is None and bool(
+            np.hypot(obj.x - bowl.x, obj.y - bowl.y) < bowl.size[0] - obj.size[0] / 2
+        )
+    if task == "mmwave":
+        return obj.z_top - rest_z[i] > 0.1
+    moved = np.hypot(obj.x - start[i][0], obj.y - start[i][1])
+    return bool(moved > obj.size[1] + _KINDS["phone"]["size"][1])

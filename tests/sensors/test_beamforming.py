@@ -1,0 +1,95 @@
+"""Delay-and-sum core: eq. 1 against a direct loop, and peaks where the sources are."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from omnivla.sensors.beamforming import (
+    beam_power,
+    broadband_steering,
+    narrowband_map,
+    srp_power,
+    steering_matrix,
+    summed_beam_power,
+)
+
+LAMBDA = 0.005
+
+
+def _planar(n_x: int = 4, n_y: int = 3, spacing: float = LAMBDA / 2) -> np.ndarray:
+    gx, gy = np.meshgrid(np.arange(n_x) * spacing, np.arange(n_y) * spacing)
+    return np.stack([gx.ravel(), gy.ravel()], axis=1)
+
+
+def _plane_wave(pos: np.ndarray, az: float, el: float, wavelength: float) -> np.ndarray:
+    """Element signals of a plane wave from (az, el): exp(+jΦ_k), the phase eq. 1 removes."""
+    th, ph = np.deg2rad(az), np.deg2rad(el)
+    return np.exp(2j * np.pi / wavelength * (pos[:, 0] * np.cos(ph) * np.sin(th) + pos[:, 1] * np.sin(ph)))
+
+
+def test_narrowband_matches_direct_loop() -> None:
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(-0.01, 0.01, size=(7, 2))
+    x = rng.normal(size=7) + 1j * rng.normal(size=7)  # A_k e^{jψ_k}
+    az, el = np.array([-30.0, 0.0, 12.5, 41.0]), np.array([-20.0, 5.0, 33.0])
+    got = narrowband_map(x, pos, az, el, LAMBDA)
+    for i, phi in enumerate(np.deg2rad(el)):
+        for j, theta in enumerate(np.deg2rad(az)):
+            s = 0j
+            for k in range(len(x)):
+                big_phi = (
+                    2 * np.pi / LAMBDA * (pos[k, 0] * np.cos(phi) * np.sin(theta) + pos[k, 1] * np.sin(phi))
+                )
+                s += x[k] * np.exp(-1j * big_phi)
+            assert np.isclose(got[i, j], 20 * np.log10(abs(s)), atol=1e-3)
+
+
+def test_narrowband_peaks_at_source_direction() -> None:
+    pos = _planar()
+    az, el = np.linspace(-60, 60, 121), np.linspace(-60, 60, 121)
+    m = narrowband_map(_plane_wave(pos, 20.0, -10.0, LAMBDA), pos, az, el, LAMBDA)
+    i, j = np.unravel_index(np.argmax(m), m.shape)
+    assert (az[j], el[i]) == (20.0, -10.0)
+    assert np.isclose(m.max(), 20 * np.log10(len(pos)), atol=1e-3)  # coherent gain K
+
+
+def test_batched_snapshots_equal_single() -> None:
+    pos = _planar()
+    az, el = np.linspace(-40, 40, 9), np.linspace(-30, 30, 5)
+    xs = np.stack([_plane_wave(pos, a, 0.0, LAMBDA) for a in (-20.0, 0.0, 30.0)])
+    batch = narrowband_map(xs, pos, az, el, LAMBDA)
+    for b in range(3):
+        single = narrowband_map(xs[b], pos, az, el, LAMBDA)
+        assert np.allclose(
+            10 ** (batch[b] / 20), 10 ** (single / 20), atol=1e-3
+        )  # linear: nulls are noisy in dB
+
+
+def test_srp_is_sum_of_narrowband_powers() -> None:
+    rng = np.random.default_rng(1)
+    pos = rng.uniform(-0.05, 0.05, size=(6, 2))
+    az, el = np.linspace(-40, 40, 7), np.linspace(-40, 40, 4)
+    freqs = np.array([600.0, 1500.0, 3300.0])
+    spectra = rng.normal(size=(2, 3, 6)) + 1j * rng.normal(size=(2, 3, 6))
+    got = srp_power(spectra.astype(np.complex64), broadband_steering(pos, az, el, freqs, 343.0))
+    want = np.zeros(len(az) * len(el))
+    for b, f in enumerate(freqs):
+        w = steering_matrix(pos, az, el, 343.0 / f)
+        for fr in range(2):
+            want += np.abs(w @ spectra[fr, b]) ** 2
+    assert np.allclose(got, want, rtol=1e-4)
+
+
+def test_steering_is_cached_and_read_only() -> None:
+    pos = _planar()
+    az, el = np.linspace(-40, 40, 8), np.linspace(-40, 40, 4)
+    a, b = steering_matrix(pos, az, el, LAMBDA), steering_matrix(pos.copy(), az.copy(), el.copy(), LAMBDA)
+    assert a is b and not a.flags.writeable
+
+
+def test_summed_power_equals_sum_of_snapshot_powers() -> None:
+    rng = np.random.default_rng(2)
+    pos = _planar()
+    w = steering_matrix(pos, np.linspace(-40, 40, 9), np.linspace(-40, 40, 5), LAMBDA)
+    x = (rng.normal(size=(50, len(pos))) + 1j * rng.normal(size=(50, len(pos)))).astype(np.complex64)
+    assert np.allclose(summed_beam_power(x, w), beam_power(x, w).sum(axis=0), rtol=1e-4)

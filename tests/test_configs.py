@@ -1,0 +1,56 @@
+"""Every option of every config group composes with the compose API and builds its plugin."""
+
+from pathlib import Path
+
+import pytest
+
+from omnivla.perception.pipeline import SensorPipeline, build_plugin
+from omnivla.registry import BACKBONES
+from tests.conftest import CONF, compose_config
+
+GROUPS = ["sensor", "representation", "segmenter", "prompter", "backbone", "data", "trainer", "logger", "preset"]
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize(("group", "option"), [(g, o) for g in GROUPS for o in options(g)])
+def test_option_composes_and_builds(group, option, tmp_path):
+    overrides = [f"{group}={option}"]
+    if option == "lerobot":
+        overrides.append("data.repo_id=user/some_dataset")
+    cfg = compose_config(overrides, tmp_path)
+    assert cfg.hydra.runtime.choices[group] == option
+    pipeline = SensorPipeline.from_config(
+        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
+    )
+    assert set(pipeline.sensors) == set(cfg.sensor)
+    backbone = build_plugin(BACKBONES, cfg.backbone, "backbone")
+    assert backbone.registry_name == cfg.backbone.plugin
+    # every interpolation resolves (run name, wandb tags and group)
+    assert cfg.run_name and all(cfg.logger.wandb.tags) if cfg.logger.get("wandb") else cfg.run_name
+
+
+def test_sensor_all_is_the_three_sensors(tmp_path):
+    cfg = compose_config(["sensor=all"], tmp_path)
+    assert list(cfg.sensor) == ["thermal", "mmwave", "acoustic"]
+
+
+def test_paper_preset_is_one_override_away(tmp_path):
+    cfg = compose_config(["preset=paper", "backbone=pi0"], tmp_path)
+    assert cfg.backbone.pretrained == "lerobot/pi0_base" and cfg.backbone.tiny is None
+    assert cfg.train.max_steps == 50_000 and cfg.train.batch_size == 32
+    assert cfg.trainer.precision == "bf16-mixed" and cfg.trainer.accelerator == "gpu"
+
+
+@pytest.mark.parametrize("experiment", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
+def test_experiment_configs_compose(experiment, tmp_path):
+    cfg = compose_config([f"experiment={experiment}"], tmp_path)
+    assert cfg.experiment_name == experiment
+    assert cfg.hydra.sweeper.params
+
+
+def test_every_yaml_is_reachable():
+    for path in CONF.rglob("*.yaml"):
+        assert path.parent == CONF or path.parent.name in [*GROUPS, "experiment"], Path(path)

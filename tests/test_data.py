@@ -1,0 +1,67 @@
+"""The synthetic dataset is a real LeRobotDataset, and the fast reader matches lerobot's own items."""
+
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from omnivla.data.frames import ChunkedFrames
+from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
+
+CHUNK = 6
+
+
+@pytest.fixture(scope="module")
+def dataset(data_dir):
+    return ensure_synthetic_dataset(SyntheticSpec(episodes_per_task=2, episode_length=12), data_dir)
+
+
+def test_generation_is_reused_and_keyed_by_settings(dataset, data_dir):
+    repo_id, root = dataset
+    again = ensure_synthetic_dataset(SyntheticSpec(episodes_per_task=2, episode_length=12), data_dir)
+    assert again == (repo_id, root)
+    other = SyntheticSpec(episodes_per_task=2, episode_length=13)
+    assert other.fingerprint() != SyntheticSpec(episodes_per_task=2, episode_length=12).fingerprint()
+    assert not list(root.parent.glob("*.partial"))
+
+
+def test_fast_reader_matches_lerobot_delta_timestamps(dataset):
+    repo_id, root = dataset
+    episodes = [0, 2, 3]
+    fps = LeRobotDataset(repo_id, root=root).meta.fps
+    reference = LeRobotDataset(
+        repo_id, root=root, episodes=episodes, delta_timestamps={"action": [i / fps for i in range(CHUNK)]}
+    )
+    fast = ChunkedFrames(LeRobotDataset(repo_id, root=root, episodes=episodes), CHUNK)
+    assert len(fast) == len(reference) == 3 * 12
+    for i in [0, 5, 11, 12, 30, 35]:  # episode starts, ends (padded chunks) and middles
+        ref, got = reference[i], fast[i]
+        assert set(ref) == set(got)
+        for key, value in ref.items():
+            if isinstance(value, torch.Tensor):
+                torch.testing.assert_close(got[key].to(value.dtype), value, rtol=0, atol=0, msg=key)
+            else:
+                assert got[key] == value, key
+    assert fast[11]["action_is_pad"].sum() == CHUNK - 1  # last frame of an episode: one real step
+
+
+def test_stored_frames_round_trip_the_simulator_exactly(dataset):
+    """Episode 1 (the first mmWave one) as read back equals the simulator's frames, RGB and raw streams."""
+    from omnivla.data.synthetic import episode_seed
+    from omnivla.registry import SENSORS
+    from omnivla.sim.tabletop import TabletopSim
+
+    repo_id, root = dataset
+    spec = SyntheticSpec(episodes_per_task=2, episode_length=12)
+    sensors = {name: SENSORS.build(name) for name in spec.sensors}
+    sim = TabletopSim(sensors, image_size=spec.image_size, episode_length=spec.episode_length, fps=spec.fps)
+    expected = sim.run_episode("mmwave", seed=episode_seed(spec, 0, "mmwave"))
+    frames = ChunkedFrames(LeRobotDataset(repo_id, root=root, episodes=[1]), CHUNK)
+    assert frames[0]["task"] == expected.task
+    for t in (0, 7):
+        got, want = frames[t], expected.frames[t]
+        rgb = (got["observation.images.top"].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+        np.testing.assert_array_equal(rgb, want["observation.images.top"])
+        for key in ("observation.sensors.mmwave", "observation.sensors.acoustic", "observation.state"):
+            np.testing.assert_array_equal(got[key].numpy(), want[key])
+        np.testing.assert_array_equal(got["observation.object_labels"].numpy(), want["observation.object_labels"])

@@ -1,0 +1,100 @@
+"""End to end: every sensor x representation x backbone trains; checkpoints export, reload and resume."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+
+from omnivla.data.datamodule import MissingStreamError
+from omnivla.registry import SENSORS, UnknownPluginError
+from omnivla.training.train import build, train
+from tests.conftest import compose_config
+
+SENSOR_OPTIONS = {"thermal": ["thermal"], "mmwave": ["mmwave"], "acoustic": ["acoustic"],
+                  "all": ["thermal", "mmwave", "acoustic"]}
+
+
+@pytest.mark.parametrize(
+    ("sensor", "representation", "backbone"),
+    list(itertools.product(SENSOR_OPTIONS, ["rgb", "raw", "masked"], ["smolvla", "pi0"])),
+)
+def test_every_combination_takes_a_training_step(sensor, representation, backbone, tiny_overrides, tmp_path):
+    cfg = compose_config(
+        [*tiny_overrides, f"sensor={sensor}", f"representation={representation}", f"backbone={backbone}"], tmp_path
+    )
+    module, datamodule = build(cfg)
+    datamodule.setup("fit")
+    batch = next(iter(datamodule.train_dataloader()))
+    sensor_keys = [] if representation == "rgb" else [f"observation.images.{s}" for s in SENSOR_OPTIONS[sensor]]
+    assert list(module.policy.config.image_features) == [*sensor_keys, "observation.images.top"]
+    assert set(module.policy.model.sensor_projectors) == {k.rsplit(".", 1)[-1] for k in sensor_keys}
+    for key in sensor_keys:
+        assert torch.isfinite(batch[key]).all() and batch[key].shape[1:] == (3, 64, 64)
+    if representation == "masked":  # outside the object masks the sensor-masked image is the RGB image
+        background = batch["observation.images.top"]
+        outside = ~(batch[sensor_keys[0]] != background).any(dim=1)
+        assert outside.float().mean() > 0.5
+    assert not any(k.startswith("observation.sensors.") for k in batch)
+    loss = module.training_step(batch, 0)
+    loss.backward()
+    assert torch.isfinite(loss)
+
+
+def test_train_exports_a_policy_and_resumes_from_the_lightning_checkpoint(tiny_overrides, tmp_path):
+    overrides = [*tiny_overrides, "train.max_steps=4", "train.checkpoint_every_n_steps=2", "train.log_every_n_steps=1",
+                 "train.val_check_interval=2"]
+    first = tmp_path / "first"
+    metrics = train(compose_config(overrides, first), first)
+    assert metrics["global_step"] == 4
+    policy_dir = first / "policy"
+    for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):
+        assert (policy_dir / name).exists(), name
+    assert list(policy_dir.glob("*normalizer*.safetensors")), "normalisation stats are saved"
+    rows = (first / "csv" / "metrics.csv").read_text().splitlines()
+    assert "train/loss" in rows[0] and len(rows) > 2
+
+    second = tmp_path / "second"
+    resumed = train(compose_config([*overrides, "train.max_steps=6", f"ckpt_path={first}/checkpoints/last.ckpt"],
+                                   second), second)
+    assert resumed["global_step"] == 6
+
+
+def test_unknown_plugin_in_config_fails_before_any_work(tiny_overrides, tmp_path):
+    cfg = compose_config([*tiny_overrides, "segmenter.plugin=grounded_sam9"], tmp_path)
+    with pytest.raises(UnknownPluginError, match="grounded_sam9.*full.*oracle"):
+        build(cfg)
+
+
+def test_dataset_without_the_sensor_stream_is_named(tiny_overrides, tmp_path):
+    thermal_cls = SENSORS.get("thermal")
+    if "test_lidar" not in SENSORS:
+        SENSORS.register("test_lidar")(type("Lidar", (thermal_cls,), {}))
+    # the synthetic dataset has thermal/mmwave/acoustic streams, not observation.sensors.test_lidar
+    cfg = compose_config([*tiny_overrides, "+sensor.lidar.plugin=test_lidar"], tmp_path)
+    with pytest.raises(MissingStreamError, match=r"synthetic_tabletop.*observation\.sensors\.test_lidar"):
+        build(cfg)
+
+
+def test_nonfinite_sensor_frames_never_reach_the_model(tiny_overrides, tmp_path):
+    from omnivla.perception.pipeline import SensorPipeline
+
+    cfg = compose_config([*tiny_overrides, "sensor=all"], tmp_path)
+    pipeline = SensorPipeline.from_config(cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, "rgb")
+    rgb = np.full((64, 64, 3), 128, np.uint8)
+    labels = np.zeros((64, 64), np.uint8)
+    labels[20:40, 20:40] = 1
+    raw = {}
+    for name, sensor in pipeline.sensors.items():
+        spec = sensor.raw_spec()
+        frame = sensor.from_storage(np.random.default_rng(0).normal(size=spec.shape).astype(np.float32))
+        frame.flat[::7] = np.nan
+        frame.flat[3::11] = np.inf
+        raw[name] = frame
+        assert np.isfinite(sensor.preprocess(frame).values).all(), name
+    images = pipeline.images(rgb, raw, "task", {"observation.object_labels": labels})
+    assert set(images) == set(pipeline.sensors)
+    for image in images.values():
+        assert image.dtype == np.uint8 and (image[labels == 0] == 128).all()
