@@ -87,8 +87,18 @@ def main() -> None:
     print(f"OmniVLA (masked, own projector): {omni_ms:8.2f} ms/step")
     print(f"vanilla lerobot SmolVLA:         {vanilla_ms:8.2f} ms/step")
     print(f"ratio: {ratio:.3f} (target <= 1.1)")
-    print(json.dumps({"bench": "train_step", "omnivla_ms": round(omni_ms, 3), "vanilla_ms": round(vanilla_ms, 3),
-                      "ratio": round(ratio, 4), "batch": args.batch, "threads": args.threads}))
+    print(
+        json.dumps(
+            {
+                "bench": "train_step",
+                "omnivla_ms": round(omni_ms, 3),
+                "vanilla_ms": round(vanilla_ms, 3),
+                "ratio": round(ratio, 4),
+                "batch": args.batch,
+                "threads": args.threads,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,12 @@ def stats(keys_dims: dict[str, int]) -> dict:
 def make_tiny(backbone: str, sensor_keys: list[str], assets: Path, **policy):
     plugin = build_plugin(
         BACKBONES,
-        {"plugin": backbone, "tiny": {}, "assets_dir": str(assets), "policy": {"chunk_size": CHUNK,
-                                                                              "n_action_steps": CHUNK, **policy}},
+        {
+            "plugin": backbone,
+            "tiny": {},
+            "assets_dir": str(assets),
+            "policy": {"chunk_size": CHUNK, "n_action_steps": CHUNK, **policy},
+        },
         "backbone",
     )
     inputs, outputs = features(sensor_keys)

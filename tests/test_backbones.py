@@ -89,7 +89,9 @@ print(json.dumps(actions.tolist()))
 """
 
 
-@pytest.mark.parametrize(("backbone", "cls"), [("smolvla", "OmniVLASmolVLAPolicy"), ("pi0", "OmniVLAPi0Policy")])
+@pytest.mark.parametrize(
+    ("backbone", "cls"), [("smolvla", "OmniVLASmolVLAPolicy"), ("pi0", "OmniVLAPi0Policy")]
+)
 def test_checkpoint_round_trip_in_a_fresh_process_gives_the_same_actions(backbone, cls, assets, tmp_path):
     from tests.conftest import ROOT
 
@@ -123,7 +125,9 @@ def test_missing_image_is_named(backbone, assets):
         policy.forward(b)
 
 
-@pytest.mark.parametrize(("backbone", "hub_id"), [("smolvla", "lerobot/smolvla_base"), ("pi0", "lerobot/pi0_base")])
+@pytest.mark.parametrize(
+    ("backbone", "hub_id"), [("smolvla", "lerobot/smolvla_base"), ("pi0", "lerobot/pi0_base")]
+)
 def test_unreachable_pretrained_id_fails_fast_with_instructions(backbone, hub_id, monkeypatch):
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     plugin = build_plugin(BACKBONES, {"plugin": backbone, "pretrained": hub_id}, "backbone")

@@ -8,7 +8,17 @@ from omnivla.perception.pipeline import SensorPipeline, build_plugin
 from omnivla.registry import BACKBONES
 from tests.conftest import CONF, compose_config
 
-GROUPS = ["sensor", "representation", "segmenter", "prompter", "backbone", "data", "trainer", "logger", "preset"]
+GROUPS = [
+    "sensor",
+    "representation",
+    "segmenter",
+    "prompter",
+    "backbone",
+    "data",
+    "trainer",
+    "logger",
+    "preset",
+]
 
 
 def options(group: str) -> list[str]:

@@ -64,4 +64,6 @@ def test_stored_frames_round_trip_the_simulator_exactly(dataset):
         np.testing.assert_array_equal(rgb, want["observation.images.top"])
         for key in ("observation.sensors.mmwave", "observation.sensors.acoustic", "observation.state"):
             np.testing.assert_array_equal(got[key].numpy(), want[key])
-        np.testing.assert_array_equal(got["observation.object_labels"].numpy(), want["observation.object_labels"])
+        np.testing.assert_array_equal(
+            got["observation.object_labels"].numpy(), want["observation.object_labels"]
+        )

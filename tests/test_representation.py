@@ -30,7 +30,9 @@ def test_alpha_one_copies_sensor_pixels_exactly(images):
 
 def test_alpha_per_sensor(images):
     rgb, sensor, mask = images
-    out = compose("masked", rgb, {"a": sensor, "b": sensor}, {"a": mask, "b": mask}, alpha={"a": 1.0, "b": 0.0})
+    out = compose(
+        "masked", rgb, {"a": sensor, "b": sensor}, {"a": mask, "b": mask}, alpha={"a": 1.0, "b": 0.0}
+    )
     np.testing.assert_array_equal(out["a"][mask], sensor[mask])
     np.testing.assert_array_equal(out["b"], rgb)
 

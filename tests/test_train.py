@@ -13,8 +13,12 @@ from omnivla.registry import SENSORS, UnknownPluginError
 from omnivla.training.train import build, train
 from tests.conftest import compose_config
 
-SENSOR_OPTIONS = {"thermal": ["thermal"], "mmwave": ["mmwave"], "acoustic": ["acoustic"],
-                  "all": ["thermal", "mmwave", "acoustic"]}
+SENSOR_OPTIONS = {
+    "thermal": ["thermal"],
+    "mmwave": ["mmwave"],
+    "acoustic": ["acoustic"],
+    "all": ["thermal", "mmwave", "acoustic"],
+}
 
 
 @pytest.mark.parametrize(
@@ -23,12 +27,15 @@ SENSOR_OPTIONS = {"thermal": ["thermal"], "mmwave": ["mmwave"], "acoustic": ["ac
 )
 def test_every_combination_takes_a_training_step(sensor, representation, backbone, tiny_overrides, tmp_path):
     cfg = compose_config(
-        [*tiny_overrides, f"sensor={sensor}", f"representation={representation}", f"backbone={backbone}"], tmp_path
+        [*tiny_overrides, f"sensor={sensor}", f"representation={representation}", f"backbone={backbone}"],
+        tmp_path,
     )
     module, datamodule = build(cfg)
     datamodule.setup("fit")
     batch = next(iter(datamodule.train_dataloader()))
-    sensor_keys = [] if representation == "rgb" else [f"observation.images.{s}" for s in SENSOR_OPTIONS[sensor]]
+    sensor_keys = (
+        [] if representation == "rgb" else [f"observation.images.{s}" for s in SENSOR_OPTIONS[sensor]]
+    )
     assert list(module.policy.config.image_features) == [*sensor_keys, "observation.images.top"]
     assert set(module.policy.model.sensor_projectors) == {k.rsplit(".", 1)[-1] for k in sensor_keys}
     for key in sensor_keys:
@@ -44,8 +51,13 @@ def test_every_combination_takes_a_training_step(sensor, representation, backbon
 
 
 def test_train_exports_a_policy_and_resumes_from_the_lightning_checkpoint(tiny_overrides, tmp_path):
-    overrides = [*tiny_overrides, "train.max_steps=4", "train.checkpoint_every_n_steps=2", "train.log_every_n_steps=1",
-                 "train.val_check_interval=2"]
+    overrides = [
+        *tiny_overrides,
+        "train.max_steps=4",
+        "train.checkpoint_every_n_steps=2",
+        "train.log_every_n_steps=1",
+        "train.val_check_interval=2",
+    ]
     first = tmp_path / "first"
     metrics = train(compose_config(overrides, first), first)
     assert metrics["global_step"] == 4
@@ -57,8 +69,10 @@ def test_train_exports_a_policy_and_resumes_from_the_lightning_checkpoint(tiny_o
     assert "train/loss" in rows[0] and len(rows) > 2
 
     second = tmp_path / "second"
-    resumed = train(compose_config([*overrides, "train.max_steps=6", f"ckpt_path={first}/checkpoints/last.ckpt"],
-                                   second), second)
+    resumed = train(
+        compose_config([*overrides, "train.max_steps=6", f"ckpt_path={first}/checkpoints/last.ckpt"], second),
+        second,
+    )
     assert resumed["global_step"] == 6
 
 

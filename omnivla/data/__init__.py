@@ -9,7 +9,10 @@ class _NoTorchcodecNoise(logging.Filter):
 
     def filter(self, record: logging.LogRecord) -> bool:
         if "libtorchcodec" in record.getMessage():
-            record.msg, record.args = "torchcodec unavailable (no FFmpeg libraries); video decoding uses PyAV", ()
+            record.msg, record.args = (
+                "torchcodec unavailable (no FFmpeg libraries); video decoding uses PyAV",
+                (),
+            )
         return True
 
 

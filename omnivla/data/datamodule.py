@@ -115,7 +115,9 @@ class OmniVLADataModule(L.LightningDataModule):
         source = {"repo_id": self.source.repo_id, "root": self.source.root, "revision": self.source.revision}
         if self.meta.video_keys:  # lerobot's own path: decodes video frames, chunks actions by timestamp
             delta = {"action": [i / fps for i in range(self.chunk_size)]}
-            return PipelineDataset(LeRobotDataset(**source, episodes=episodes, delta_timestamps=delta), self.pipeline)
+            return PipelineDataset(
+                LeRobotDataset(**source, episodes=episodes, delta_timestamps=delta), self.pipeline
+            )
         frames = ChunkedFrames(LeRobotDataset(**source, episodes=episodes), self.chunk_size)
         return PipelineDataset(frames, self.pipeline)
 

@@ -34,8 +34,10 @@ class ChunkedFrames(Dataset):
         self._relative = {int(a): r for r, a in enumerate(index)}
         self._actions = torch.from_numpy(actions.astype(np.float32))
         self._bounds = {
-            int(e): (int(self.meta.episodes[int(e)]["dataset_from_index"]),
-                     int(self.meta.episodes[int(e)]["dataset_to_index"]))
+            int(e): (
+                int(self.meta.episodes[int(e)]["dataset_from_index"]),
+                int(self.meta.episodes[int(e)]["dataset_to_index"]),
+            )
             for e in np.unique(episode)
         }
 

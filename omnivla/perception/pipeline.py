@@ -45,7 +45,8 @@ class SensorPipeline:
     @classmethod
     def from_config(cls, sensor_cfg, representation_cfg, segmenter_cfg, prompter_cfg, rgb_key: str):
         sensors = {
-            name: build_plugin(SENSORS, option, f"sensor.{name}") for name, option in (sensor_cfg or {}).items()
+            name: build_plugin(SENSORS, option, f"sensor.{name}")
+            for name, option in (sensor_cfg or {}).items()
         }
         return cls(
             sensors=sensors,
@@ -87,9 +88,15 @@ class SensorPipeline:
         """
         rgb = _to_uint8_hwc(sample[self.rgb_key])
         raw = {name: s.from_storage(np.asarray(sample[s.raw_key])) for name, s in self.sensors.items()}
-        observation = {k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor | np.ndarray)}
+        observation = {
+            k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor | np.ndarray)
+        }
         images = self.images(rgb, raw, sample.get("task", ""), observation)
-        out = {k: v for k, v in sample.items() if not k.startswith(("observation.sensors.", "observation.object"))}
+        out = {
+            k: v
+            for k, v in sample.items()
+            if not k.startswith(("observation.sensors.", "observation.object"))
+        }
         for name, image in images.items():
             out[IMAGE_KEY_PREFIX + name] = torch.from_numpy(image).permute(2, 0, 1).float().div_(255.0)
         return out

@@ -30,7 +30,8 @@ def blend(rgb: np.ndarray, sensor: np.ndarray, mask: np.ndarray, alpha: float) -
 def _check(name: str, rgb: np.ndarray, image: np.ndarray, mask: np.ndarray | None) -> None:
     if image.shape != rgb.shape or image.dtype != np.uint8:
         raise ValueError(
-            f"sensor image '{name}' must be uint8 {rgb.shape} like the RGB frame, got {image.dtype} {image.shape}"
+            f"sensor image '{name}' must be uint8 {rgb.shape} like the RGB frame, "
+            f"got {image.dtype} {image.shape}"
         )
     if mask is not None and (mask.dtype != np.bool_ or mask.shape != rgb.shape[:2]):
         raise ValueError(

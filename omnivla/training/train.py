@@ -52,7 +52,9 @@ def policy_features(meta, pipeline: SensorPipeline) -> tuple[dict, dict]:
     for key in cameras:
         fh, fw, fc = meta.features[key]["shape"]
         inputs[key] = PolicyFeature(FeatureType.VISUAL, (fc, fh, fw))
-    inputs["observation.state"] = PolicyFeature(FeatureType.STATE, tuple(meta.features["observation.state"]["shape"]))
+    inputs["observation.state"] = PolicyFeature(
+        FeatureType.STATE, tuple(meta.features["observation.state"]["shape"])
+    )
     outputs = {"action": PolicyFeature(FeatureType.ACTION, tuple(meta.features["action"]["shape"]))}
     return inputs, outputs
 
@@ -106,7 +108,8 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     inputs, outputs = policy_features(datamodule.meta, pipeline)
     pipeline_cfg = OmegaConf.to_container(
         OmegaConf.create(
-            {k: cfg[k] for k in ("sensor", "representation", "segmenter", "prompter")} | {"rgb_key": cfg.data.rgb_key}
+            {k: cfg[k] for k in ("sensor", "representation", "segmenter", "prompter")}
+            | {"rgb_key": cfg.data.rgb_key}
         ),
         resolve=True,
     )

@@ -1,7 +1,7 @@
 """Pi0 backbone: lerobot's Pi0 with one PaliGemma ``multi_modal_projector`` copy per sensor image.
 
-The tiny offline architecture is built by subclassing lerobot's classes with small Gemma/SigLIP sizes; lerobot's
-module globals are never touched. With ``pretrained`` set, the real ``lerobot/pi0_base`` weights load.
+The tiny offline architecture is built by subclassing lerobot's classes with small Gemma/SigLIP sizes;
+lerobot's module globals are never touched. With ``pretrained`` set, real weights (``lerobot/pi0_base``) load.
 """
 
 from __future__ import annotations
@@ -175,7 +175,8 @@ class OmniVLAPi0Model(PI0Pytorch):
 
     def projector_for(self, image_key: str) -> nn.Module:
         name = projector_name(image_key)
-        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector
+        # nn.ModuleDict has no .get()
+        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector  # noqa: SIM401
 
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
         """As PaliGemmaWithExpertModel.embed_image (float32 vision path), with the key's projector."""

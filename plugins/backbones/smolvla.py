@@ -68,11 +68,14 @@ class OmniVLAFlowMatching(VLAFlowMatching):
 
     def projector_for(self, image_key: str) -> torch.nn.Module:
         name = projector_name(image_key)
-        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector
+        # nn.ModuleDict has no .get()
+        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector  # noqa: SIM401
 
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
         vision = self.vlm_with_expert.get_vlm_model().vision_model
-        hidden = vision(pixel_values=image.to(dtype=vision.dtype), patch_attention_mask=None).last_hidden_state
+        hidden = vision(
+            pixel_values=image.to(dtype=vision.dtype), patch_attention_mask=None
+        ).last_hidden_state
         return self.projector_for(image_key)(hidden)
 
     def _special_tokens(self, tokens: torch.Tensor, bsize: int) -> torch.Tensor:
@@ -146,7 +149,7 @@ class OmniVLASmolVLAPolicy(SmolVLAPolicy):
 
 @BACKBONES.register("smolvla")
 class SmolVLABackbone(BackbonePlugin):
-    """Builds OmniVLA-SmolVLA: tiny random offline by default, ``lerobot/smolvla_base`` with ``pretrained``."""
+    """Builds OmniVLA-SmolVLA: tiny random offline by default; ``pretrained`` loads e.g. smolvla_base."""
 
     def __init__(
         self,

@@ -1,0 +1,98 @@
+"""`python train.py` as a user runs it: single run, multirun with a crashing job, DDP on two CPU processes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.conftest import ROOT
+
+
+def run_train(args: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
+    return subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_train_py_runs_and_logs_to_wandb_offline_and_csv(tiny_overrides, tmp_path):
+    overrides = [o for o in tiny_overrides if o != "logger=csv"]
+    out = run_train(
+        [*overrides, "train.max_steps=3", "train.log_every_n_steps=1", f"hydra.run.dir={tmp_path}/run"],
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr[-4000:]
+    run = tmp_path / "run"
+    assert json.loads((run / "metrics.json").read_text())["global_step"] == 3
+    assert (run / "policy" / "model.safetensors").exists()
+    assert (run / "checkpoints" / "last.ckpt").exists()
+    assert list((run / "wandb").glob("offline-run-*")), "an offline wandb run"
+    assert "train/loss" in (run / "csv" / "metrics.csv").read_text().splitlines()[0]
+
+
+def test_multirun_gives_one_folder_per_job_and_survives_a_crashing_job(tiny_overrides, tmp_path):
+    out = run_train(
+        [
+            "-m",
+            *tiny_overrides,
+            "train.max_steps=1",
+            "representation=rgb,raw,masked",
+            "segmenter.plugin=oracle",
+            f"hydra.sweep.dir={tmp_path}/sweep",
+        ],
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr[-4000:]
+    jobs = sorted(p for p in (tmp_path / "sweep").iterdir() if p.is_dir() and p.name[0].isdigit())
+    assert [p.name for p in jobs] == [
+        "0_smolvla-thermal-rgb",
+        "1_smolvla-thermal-raw",
+        "2_smolvla-thermal-masked",
+    ]
+    assert all((p / "metrics.json").exists() and (p / "policy" / "config.json").exists() for p in jobs)
+
+    crash = run_train(
+        [
+            "-m",
+            *tiny_overrides,
+            "train.max_steps=1",
+            "segmenter.plugin=no_such_segmenter,oracle",
+            f"hydra.sweep.dir={tmp_path}/crash",
+        ],
+        cwd=tmp_path,
+    )
+    failed, ok = sorted(p for p in (tmp_path / "crash").iterdir() if p.is_dir() and p.name[0].isdigit())
+    assert "no_such_segmenter" in (failed / "FAILED.txt").read_text()
+    assert (ok / "metrics.json").exists(), crash.stderr[-4000:]
+
+
+def test_ddp_on_two_cpu_processes(tiny_overrides, tmp_path):
+    out = run_train(
+        [*tiny_overrides, "trainer=ddp_cpu", "train.max_steps=2", f"hydra.run.dir={tmp_path}/ddp"],
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr[-4000:]
+    assert json.loads((tmp_path / "ddp" / "metrics.json").read_text())["global_step"] == 2
+    assert "distributed_backend=gloo" in out.stderr + out.stdout
+
+
+def test_paper_preset_without_hub_fails_fast_and_says_what_to_do(tiny_overrides, tmp_path):
+    import time
+
+    start = time.monotonic()
+    out = run_train(
+        [*tiny_overrides, "preset=paper", f"hydra.run.dir={tmp_path}/paper"], cwd=tmp_path, timeout=120
+    )
+    elapsed = time.monotonic() - start
+    assert out.returncode != 0
+    assert "lerobot/smolvla_base" in out.stderr and "--local-dir" in out.stderr
+    assert elapsed < 60  # interpreter + imports; the hub check itself is immediate offline
+    assert "PretrainedUnavailableError" in (tmp_path / "paper" / "FAILED.txt").read_text()
