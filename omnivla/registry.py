@@ -81,10 +81,16 @@ _loaded = False
 
 
 def _import_package_tree(package_name: str) -> None:
-    """Import a package and every module below it, so dropping a file into plugins/ is enough."""
+    """Import a plugin package, its kind packages and each plugin in them (a module or a package).
+
+    Dropping ``plugins/sensors/lidar.py`` is enough to register it. A plugin package's own submodules
+    (e.g. ``backbones/smolvla/modeling.py``) are not imported here, so heavy code loads only when used.
+    """
     package = importlib.import_module(package_name)
-    for module in pkgutil.walk_packages(getattr(package, "__path__", []), prefix=f"{package_name}."):
-        importlib.import_module(module.name)
+    for kind in pkgutil.iter_modules(getattr(package, "__path__", []), prefix=f"{package_name}."):
+        module = importlib.import_module(kind.name)
+        for plugin in pkgutil.iter_modules(getattr(module, "__path__", []), prefix=f"{kind.name}."):
+            importlib.import_module(plugin.name)
 
 
 def load_plugins() -> None:

@@ -74,17 +74,13 @@ def test_each_sensor_image_goes_through_its_own_projector(backbone, assets):
 ROUND_TRIP = """
 import json, sys, torch
 sys.path.insert(0, {root!r})
-from lerobot.processor import PolicyProcessorPipeline
-from omnivla.registry import load_plugins
-load_plugins()
-from omnivla_plugins.backbones.{backbone} import {cls}
+from omnivla.backbones.loading import load_policy
 from tests.backbone_utils import batch
-folder = {folder!r}
-policy = {cls}.from_pretrained(folder)
-pre = PolicyProcessorPipeline.from_pretrained(folder, config_filename="policy_preprocessor.json")
+policy, pre, post = load_policy({folder!r})
+assert type(policy).__name__ == {cls!r}, type(policy)
 b = batch({keys!r}); b.pop("action")
 torch.manual_seed(123)
-actions = policy.predict_action_chunk(pre(b))
+actions = post(policy.predict_action_chunk(pre(b)))
 print(json.dumps(actions.tolist()))
 """
 
@@ -108,13 +104,23 @@ def test_checkpoint_round_trip_in_a_fresh_process_gives_the_same_actions(backbon
     b.pop("action")
     policy.eval()
     torch.manual_seed(123)
-    expected = policy.predict_action_chunk(pre(b))
+    expected = post(policy.predict_action_chunk(pre(b)))
 
-    script = ROUND_TRIP.format(root=str(ROOT), backbone=backbone, cls=cls, folder=str(folder), keys=keys)
+    script = ROUND_TRIP.format(root=str(ROOT), cls=cls, folder=str(folder), keys=keys)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     actions = torch.tensor(json.loads(out.stdout.strip().splitlines()[-1]))
     torch.testing.assert_close(actions, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_loading_a_folder_that_is_not_an_omnivla_policy_is_refused(tmp_path):
+    from omnivla.backbones.loading import load_policy
+
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        load_policy(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps({"type": "act"}))
+    with pytest.raises(ValueError, match="'act'.*omnivla_pi0, omnivla_smolvla"):
+        load_policy(tmp_path)
 
 
 @pytest.mark.parametrize("backbone", ["smolvla", "pi0"])

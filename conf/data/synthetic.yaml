@@ -10,3 +10,6 @@ fps: 10
 seed: 0
 rgb_key: observation.images.top
 val_fraction: 0.2
+# The data is simulated with each sensor plugin's default rig; override rig parameters here, e.g.
+# sensor_params: {thermal: {noise_c: 0.2}}. The sensor/ group configures preprocessing, not simulation.
+sensor_params: {}

@@ -1,3 +1,18 @@
-# 6-microphone circular array: broadband delay-and-sum (steered response power).
+# 6-microphone circular array (ReSpeaker-like): broadband delay-and-sum steered response power.
+# Every key besides `plugin` is a MicArray argument (plugins/sensors/acoustic.py).
 acoustic:
   plugin: acoustic
+  n_mics: 6
+  radius_m: 0.0463
+  sample_rate: 16000
+  n_fft: 512
+  f_min_hz: 500.0     # band of interest (a ringtone's band)
+  f_max_hz: 4000.0
+  n_az: 32
+  n_el: 16
+  vmin: -4.0          # colormap range in dB
+  vmax: 6.0
+  colormap: turbo
+  calibration:
+    rotation_deg: 0.0
+    crop: [0.063, 0.1776, 0.8376, 0.8912]

@@ -1,3 +1,14 @@
-# Thermal camera (MLX90640-like 24x32 °C raster), calibrated into the top RGB camera.
+# Thermal camera: a radiometric °C raster (MLX90640-like 24x32), calibrated into the top RGB camera.
+# Every key besides `plugin` is a ThermalCamera argument (plugins/sensors/thermal.py).
 thermal:
   plugin: thermal
+  rows: 24
+  cols: 32
+  vmin: 15.0          # colormap range in °C: a colour means the same temperature in every frame
+  vmax: 45.0
+  colormap: inferno
+  # The paper's one-time calibration (rotate, crop in fractions of the rotated image, resize), inline or
+  # as a path to a YAML file: calibration: /path/to/thermal_calibration.yaml
+  calibration:
+    rotation_deg: 10.0
+    crop: [0.0774, -0.0464, 0.8458, 0.9781]

@@ -86,6 +86,8 @@ class BackbonePlugin(ABC):
     """Builds a lerobot policy for OmniVLA. Subclasses register with ``@BACKBONES.register(name)``."""
 
     registry_name: str
+    #: lerobot policy type (config.json "type") of the policies this plugin builds
+    policy_type: str
     pretrained: str | None = None
 
     def preflight(self) -> None:

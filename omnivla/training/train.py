@@ -33,6 +33,9 @@ def resolve_source(data_cfg: DictConfig) -> DatasetSource:
             image_size=tuple(data_cfg.image_size),
             fps=data_cfg.fps,
             seed=data_cfg.seed,
+            sensor_params=OmegaConf.to_container(
+                data_cfg.get("sensor_params", OmegaConf.create()), resolve=True
+            ),
         )
         repo_id, root = ensure_synthetic_dataset(spec, data_cfg.dir)
         return DatasetSource(repo_id=repo_id, root=root)

@@ -1,4 +1,4 @@
-"""Pi0 backbone: lerobot's Pi0 with one PaliGemma ``multi_modal_projector`` copy per sensor image.
+"""OmniVLA-Pi0 policy: lerobot's Pi0 with one PaliGemma ``multi_modal_projector`` copy per sensor image.
 
 The tiny offline architecture is built by subclassing lerobot's classes with small Gemma/SigLIP sizes;
 lerobot's module globals are never touched. With ``pretrained`` set, real weights (``lerobot/pi0_base``) load.
@@ -7,19 +7,12 @@ lerobot's module globals are never touched. With ``pretrained`` set, real weight
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import torch
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
-from lerobot.policies.pi0.modeling_pi0 import (
-    GemmaConfig,
-    PaliGemmaWithExpertModel,
-    PI0Policy,
-    PI0Pytorch,
-    get_gemma_config,
-)
+from lerobot.policies.pi0.modeling_pi0 import PaliGemmaWithExpertModel, PI0Policy, PI0Pytorch
 from lerobot.policies.pi0.processor_pi0 import Pi0NewLineProcessor
 from lerobot.policies.pi_gemma import PaliGemmaForConditionalGenerationWithPiGemma, PiGemmaForCausalLM
 from lerobot.policies.pretrained import PreTrainedPolicy
@@ -31,39 +24,14 @@ from lerobot.processor import (
     make_policy_processor_pipelines,
 )
 from lerobot.utils.device_utils import resolve_safetensors_device
+from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, TinyPi0Spec
 from safetensors.torch import load_model
 from torch import nn
 from transformers import CONFIG_MAPPING
 
-from omnivla.backbones.base import (
-    BackbonePlugin,
-    copy_missing_projectors,
-    make_sensor_projectors,
-    projector_name,
-    resolve_pretrained,
-)
-from omnivla.backbones.tiny_assets import write_tiny_tokenizer
-from omnivla.registry import BACKBONES
+from omnivla.backbones.base import copy_missing_projectors, make_sensor_projectors, projector_name
 
 PROJECTOR_PREFIX = "model.sensor_projectors."
-PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
-
-
-@dataclass(frozen=True)
-class TinyPi0Spec:
-    """Sizes of a tiny PaliGemma + Gemma expert; the two share heads and head_dim as Pi0 requires."""
-
-    image_size: int = 64
-    patch_size: int = 16
-    vision_hidden: int = 32
-    vision_layers: int = 1
-    vision_heads: int = 2
-    width: int = 64
-    expert_width: int = 48
-    depth: int = 2
-    num_heads: int = 8  # lerobot's Pi0 attention hard-codes 8 query heads
-    head_dim: int = 8
-    vocab_size: int = 400
 
 
 @PreTrainedConfig.register_subclass("omnivla_pi0")
@@ -269,62 +237,3 @@ def make_omnivla_pi0_processors(config: OmniVLAPi0Config, dataset_stats=None):
         steps.to_cpu,
     ]
     return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)
-
-
-@BACKBONES.register("pi0")
-class Pi0Backbone(BackbonePlugin):
-    """Builds OmniVLA-Pi0: tiny random offline by default, ``lerobot/pi0_base`` with ``pretrained``."""
-
-    def __init__(
-        self,
-        pretrained: str | None = None,
-        hub_id: str = "lerobot/pi0_base",
-        tokenizer: str = PALIGEMMA_TOKENIZER,
-        tiny: dict[str, int] | None = None,
-        assets_dir: str = "data/models",
-        policy: dict[str, Any] | None = None,
-    ) -> None:
-        self.pretrained = pretrained
-        self.hub_id = hub_id  # what preset=paper sets `pretrained` to
-        self.tokenizer = tokenizer
-        self.tiny = tiny
-        self.assets_dir = assets_dir
-        self.policy_overrides = dict(policy or {})
-
-    def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
-        overrides = dict(self.policy_overrides)
-        tiny = None
-        if self.pretrained:
-            resolve_pretrained(self.pretrained, "Pi0 policy")
-            tokenizer = resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
-        elif self.tiny is not None:
-            spec = TinyPi0Spec(**self.tiny)
-            folder = Path(self.assets_dir).expanduser().resolve() / f"tiny_tokenizer_{spec.vocab_size}"
-            tokenizer = str(write_tiny_tokenizer(folder, spec.vocab_size))
-            tiny = dict(self.tiny)
-            overrides.setdefault("image_resolution", (spec.image_size, spec.image_size))
-        else:
-            tokenizer = resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
-        if "image_resolution" in overrides:
-            overrides["image_resolution"] = tuple(overrides["image_resolution"])
-        return OmniVLAPi0Config(
-            input_features=input_features,
-            output_features=output_features,
-            sensor_image_keys=list(sensor_image_keys),
-            omnivla_pipeline=pipeline,
-            tiny_gemma=tiny,
-            tokenizer_name=tokenizer,
-            device=device,
-            pretrained_path=self.pretrained,
-            push_to_hub=False,
-            **overrides,
-        )
-
-    def policy_class(self) -> type:
-        return OmniVLAPi0Policy
-
-    def make_processors(self, config, dataset_stats):
-        return make_omnivla_pi0_processors(config, dataset_stats=dataset_stats)
-
-
-__all__ = ["GemmaConfig", "get_gemma_config"]

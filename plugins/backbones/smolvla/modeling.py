@@ -1,4 +1,4 @@
-"""SmolVLA backbone: lerobot's SmolVLA with one projector per sensor image.
+"""OmniVLA-SmolVLA policy: lerobot's SmolVLA with one projector per sensor image.
 
 The sensor-masked images go through SmolVLM's frozen vision encoder like any camera, then through their own
 copy of the RGB connector (``model.vlm_with_expert.vlm.model.connector``). Everything else is lerobot's
@@ -8,7 +8,6 @@ SmolVLA, so checkpoints are lerobot-format and the action expert is untouched.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -16,19 +15,11 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
-from lerobot.policies.smolvla.processor_smolvla import make_smolvla_pre_post_processors
 from lerobot.utils.device_utils import resolve_safetensors_device
 from safetensors.torch import load_model
 
-from omnivla.backbones.base import (
-    BackbonePlugin,
-    copy_missing_projectors,
-    make_sensor_projectors,
-    projector_name,
-    resolve_pretrained,
-)
+from omnivla.backbones.base import copy_missing_projectors, make_sensor_projectors, projector_name
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
-from omnivla.registry import BACKBONES
 
 PROJECTOR_PREFIX = "model.sensor_projectors."
 
@@ -145,69 +136,3 @@ class OmniVLASmolVLAPolicy(SmolVLAPolicy):
             raise RuntimeError(f"checkpoint mismatch: missing {missing}, unexpected {unexpected}")
         model.projectors_copied_from_rgb = copied
         return model
-
-
-@BACKBONES.register("smolvla")
-class SmolVLABackbone(BackbonePlugin):
-    """Builds OmniVLA-SmolVLA: tiny random offline by default; ``pretrained`` loads e.g. smolvla_base."""
-
-    def __init__(
-        self,
-        pretrained: str | None = None,
-        hub_id: str = "lerobot/smolvla_base",
-        vlm_model_name: str = "HuggingFaceTB/SmolVLM2-500M-Video-Instruct",
-        tiny: dict[str, int] | None = None,
-        assets_dir: str = "data/models",
-        policy: dict[str, Any] | None = None,
-    ) -> None:
-        self.pretrained = pretrained
-        self.hub_id = hub_id  # what preset=paper sets `pretrained` to
-        self.vlm_model_name = vlm_model_name
-        self.tiny = tiny
-        self.assets_dir = assets_dir
-        self.policy_overrides = dict(policy or {})
-
-    def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
-        overrides = dict(self.policy_overrides)
-        if self.pretrained:
-            resolve_pretrained(self.pretrained, "SmolVLA policy")
-            vlm = resolve_pretrained(self.vlm_model_name, "SmolVLM")
-            tiny = None
-            overrides.setdefault("load_vlm_weights", True)
-        elif self.tiny is not None:
-            spec = TinyVLMSpec(**self.tiny)
-            vlm = str(Path(self.assets_dir).expanduser().resolve() / f"tiny_smolvlm_{_spec_tag(spec)}")
-            write_tiny_smolvlm(vlm, spec)
-            tiny = dict(self.tiny)
-            overrides.setdefault("resize_imgs_with_padding", (spec.image_size, spec.image_size))
-            overrides.setdefault("num_vlm_layers", spec.text_layers)
-        else:
-            vlm, tiny = resolve_pretrained(self.vlm_model_name, "SmolVLM"), None
-        if "resize_imgs_with_padding" in overrides:
-            overrides["resize_imgs_with_padding"] = tuple(overrides["resize_imgs_with_padding"])
-        return OmniVLASmolVLAConfig(
-            input_features=input_features,
-            output_features=output_features,
-            sensor_image_keys=list(sensor_image_keys),
-            omnivla_pipeline=pipeline,
-            vlm_model_name=vlm,
-            tiny_vlm=tiny,
-            device=device,
-            pretrained_path=self.pretrained,
-            push_to_hub=False,
-            **overrides,
-        )
-
-    def policy_class(self) -> type:
-        return OmniVLASmolVLAPolicy
-
-    def make_processors(self, config, dataset_stats):
-        return make_smolvla_pre_post_processors(config, dataset_stats=dataset_stats)
-
-
-def _spec_tag(spec: TinyVLMSpec) -> str:
-    import hashlib
-    import json
-    from dataclasses import asdict
-
-    return hashlib.sha1(json.dumps(asdict(spec), sort_keys=True).encode()).hexdigest()[:8]
