@@ -20,7 +20,8 @@ def load_policy(folder: str | Path, device: str | None = None):
     plugins = {BACKBONES.get(name).policy_type: BACKBONES.get(name) for name in BACKBONES.names()}
     if policy_type not in plugins:
         raise ValueError(
-            f"{config_file} has policy type '{policy_type}'; OmniVLA backbones load: {', '.join(sorted(plugins))}"
+            f"{config_file} has policy type '{policy_type}'; "
+            f"OmniVLA backbones load: {', '.join(sorted(plugins))}"
         )
     policy_cls = plugins[policy_type]().policy_class()
     overrides = {"device": device} if device else {}
