@@ -23,15 +23,11 @@ from lerobot.processor import (
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
-from lerobot.utils.device_utils import resolve_safetensors_device
-from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, TinyPi0Spec
-from safetensors.torch import load_model
 from torch import nn
 from transformers import CONFIG_MAPPING
 
-from omnivla.backbones.base import copy_missing_projectors, make_sensor_projectors, projector_name
-
-PROJECTOR_PREFIX = "model.sensor_projectors."
+from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
+from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, TinyPi0Spec
 
 
 @PreTrainedConfig.register_subclass("omnivla_pi0")
@@ -107,7 +103,7 @@ class TinyPaliGemmaWithExpert(PaliGemmaWithExpertModel):
         self._set_requires_grad()
 
 
-class OmniVLAPi0Model(PI0Pytorch):
+class OmniVLAPi0Model(SensorProjectorModel, PI0Pytorch):
     """PI0Pytorch with per-image-key projectors and, optionally, a tiny architecture."""
 
     def __init__(self, config: OmniVLAPi0Config, rtc_processor=None) -> None:
@@ -115,8 +111,7 @@ class OmniVLAPi0Model(PI0Pytorch):
             super().__init__(config, rtc_processor=rtc_processor)
         else:
             self._init_tiny(config, rtc_processor, TinyPi0Spec(**config.tiny_gemma))
-        self.image_keys = list(config.image_features)
-        self.sensor_projectors = make_sensor_projectors(self.rgb_projector, config.sensor_image_keys)
+        self.init_projectors(config)
 
     def _init_tiny(self, config: OmniVLAPi0Config, rtc_processor, spec: TinyPi0Spec) -> None:
         # Mirrors PI0Pytorch.__init__, with the tiny PaliGemma in place of the gemma_2b/300m variants.
@@ -141,11 +136,6 @@ class OmniVLAPi0Model(PI0Pytorch):
     def rgb_projector(self) -> nn.Module:
         return self.paligemma_with_expert.paligemma.model.multi_modal_projector
 
-    def projector_for(self, image_key: str) -> nn.Module:
-        name = projector_name(image_key)
-        # nn.ModuleDict has no .get()
-        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector  # noqa: SIM401
-
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
         """As PaliGemmaWithExpertModel.embed_image (float32 vision path), with the key's projector."""
         out_dtype = image.dtype
@@ -159,17 +149,12 @@ class OmniVLAPi0Model(PI0Pytorch):
             emb = self._apply_checkpoint(self.embed_image, img, key)
             embs.append(emb)
             pad_masks.append(img_mask[:, None].expand(emb.shape[0], emb.shape[1]))
-        rest_embs, rest_pad, rest_att = super().embed_prefix([], [], lang_tokens, lang_masks)
-        n_img = sum(e.shape[1] for e in embs)
-        img_att = torch.zeros(rest_att.shape[0], n_img, dtype=rest_att.dtype, device=rest_att.device)
-        return (
-            torch.cat([*embs, rest_embs], dim=1),
-            torch.cat([*pad_masks, rest_pad], dim=1),
-            torch.cat([img_att, rest_att], dim=1),
+        return self.prepend_image_tokens(
+            embs, pad_masks, super().embed_prefix([], [], lang_tokens, lang_masks)
         )
 
 
-class OmniVLAPi0Policy(PI0Policy):
+class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
     """lerobot PI0Policy with per-sensor projectors."""
 
     config_class = OmniVLAPi0Config
@@ -187,26 +172,8 @@ class OmniVLAPi0Policy(PI0Policy):
         self.reset()
 
     def _preprocess_images(self, batch):
-        missing = [k for k in self.config.image_features if k not in batch]
-        if missing:
-            raise KeyError(
-                f"observation lacks image(s) {missing}; the policy expects {list(self.config.image_features)}"
-            )
+        self.check_images(batch)
         return super()._preprocess_images(batch)
-
-    @classmethod
-    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        missing, unexpected = load_model(
-            model, model_file, strict=False, device=resolve_safetensors_device(map_location)
-        )
-        copied = copy_missing_projectors(
-            model.model.sensor_projectors, model.model.rgb_projector, missing, PROJECTOR_PREFIX
-        )
-        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
-        if strict and (missing or unexpected):
-            raise RuntimeError(f"checkpoint mismatch: missing {missing}, unexpected {unexpected}")
-        model.projectors_copied_from_rgb = copied
-        return model
 
 
 def make_omnivla_pi0_processors(config: OmniVLAPi0Config, dataset_stats=None):

@@ -15,13 +15,9 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
-from lerobot.utils.device_utils import resolve_safetensors_device
-from safetensors.torch import load_model
 
-from omnivla.backbones.base import copy_missing_projectors, make_sensor_projectors, projector_name
+from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
-
-PROJECTOR_PREFIX = "model.sensor_projectors."
 
 
 @PreTrainedConfig.register_subclass("omnivla_smolvla")
@@ -45,22 +41,16 @@ class OmniVLASmolVLAConfig(SmolVLAConfig):
             raise ValueError("omnivla_smolvla does not support prefix_length > 0 (prefix padding)")
 
 
-class OmniVLAFlowMatching(VLAFlowMatching):
+class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
     """VLAFlowMatching whose image tokens come from a per-image-key projector."""
 
     def __init__(self, config: OmniVLASmolVLAConfig, rtc_processor=None) -> None:
         super().__init__(config, rtc_processor=rtc_processor)
-        self.image_keys = list(config.image_features)
-        self.sensor_projectors = make_sensor_projectors(self.rgb_projector, config.sensor_image_keys)
+        self.init_projectors(config)
 
     @property
     def rgb_projector(self) -> torch.nn.Module:
         return self.vlm_with_expert.get_vlm_model().connector
-
-    def projector_for(self, image_key: str) -> torch.nn.Module:
-        name = projector_name(image_key)
-        # nn.ModuleDict has no .get()
-        return self.sensor_projectors[name] if name in self.sensor_projectors else self.rgb_projector  # noqa: SIM401
 
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
         vision = self.vlm_with_expert.get_vlm_model().vision_model
@@ -89,17 +79,11 @@ class OmniVLAFlowMatching(VLAFlowMatching):
             for part in parts:
                 embs.append(part)
                 pad_masks.append(img_mask[:, None].expand(bsize, part.shape[1]))
-        rest_embs, rest_pad, rest_att = super().embed_prefix([], [], lang_tokens, lang_masks, state=state)
-        n_img = sum(e.shape[1] for e in embs)
-        img_att = torch.zeros(rest_att.shape[0], n_img, dtype=rest_att.dtype, device=rest_att.device)
-        return (
-            torch.cat([*embs, rest_embs], dim=1),
-            torch.cat([*pad_masks, rest_pad], dim=1),
-            torch.cat([img_att, rest_att], dim=1),
-        )
+        rest = super().embed_prefix([], [], lang_tokens, lang_masks, state=state)
+        return self.prepend_image_tokens(embs, pad_masks, rest)
 
 
-class OmniVLASmolVLAPolicy(SmolVLAPolicy):
+class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
     """lerobot SmolVLAPolicy with per-sensor projectors; loads and saves like any lerobot policy."""
 
     config_class = OmniVLASmolVLAConfig
@@ -116,23 +100,5 @@ class OmniVLASmolVLAPolicy(SmolVLAPolicy):
         self.reset()
 
     def prepare_images(self, batch):
-        missing = [k for k in self.config.image_features if k not in batch]
-        if missing:
-            raise KeyError(
-                f"observation lacks image(s) {missing}; the policy expects {list(self.config.image_features)}"
-            )
+        self.check_images(batch)
         return super().prepare_images(batch)
-
-    @classmethod
-    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        missing, unexpected = load_model(
-            model, model_file, strict=False, device=resolve_safetensors_device(map_location)
-        )
-        copied = copy_missing_projectors(
-            model.model.sensor_projectors, model.model.rgb_projector, missing, PROJECTOR_PREFIX
-        )
-        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
-        if strict and (missing or unexpected):
-            raise RuntimeError(f"checkpoint mismatch: missing {missing}, unexpected {unexpected}")
-        model.projectors_copied_from_rgb = copied
-        return model
