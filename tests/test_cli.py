@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
+
 from tests.conftest import ROOT
 
 
@@ -36,6 +38,9 @@ def test_train_py_runs_and_logs_to_wandb_offline_and_csv(tiny_overrides, tmp_pat
     assert (run / "checkpoints" / "last.ckpt").exists()
     assert list((run / "wandb").glob("offline-run-*")), "an offline wandb run"
     assert "train/loss" in (run / "csv" / "metrics.csv").read_text().splitlines()[0]
+    preview = cv2.imread(str(run / "preview.png"))
+    assert preview is not None and preview.shape[1] > 2 * 64  # thermal + RGB columns
+    assert cv2.imread(str(run / "loss.png")) is not None
 
 
 def test_multirun_gives_one_folder_per_job_and_survives_a_crashing_job(tiny_overrides, tmp_path):

@@ -11,3 +11,4 @@ policy:
   n_action_steps: 10
   num_inference_steps: 4
   scheduler_warmup_steps: 10
+  optimizer_lr: 1.0e-3

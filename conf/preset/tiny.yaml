@@ -1,7 +1,7 @@
 # @package _global_
 # Minutes on a laptop CPU: the tiny random backbone on the synthetic tabletop.
 train:
-  max_steps: 60
+  max_steps: 300
   batch_size: 8
   num_workers: 0
   log_every_n_steps: 5

@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 
 log = logging.getLogger(__name__)
 
@@ -36,3 +37,41 @@ class ExportPolicy(L.Callback):
     def on_exception(self, trainer, module, exception) -> None:
         if isinstance(exception, KeyboardInterrupt):
             self._export(trainer, module)
+
+
+class PreviewImages(L.Callback):
+    """``preview.png`` at the start of training: the RGB frame and every image the policy sees, per row."""
+
+    def __init__(self, path: str | Path, rows: int = 4) -> None:
+        self.path = Path(path)
+        self.rows = rows
+
+    def on_fit_start(self, trainer, module) -> None:
+        if not trainer.is_global_zero:
+            return
+        from omnivla.perception.preview import contact_sheet, write_png
+
+        dataset = trainer.datamodule.train_set
+        keys = list(module.policy.config.image_features)
+        picks = np.linspace(0, len(dataset) - 1, num=min(self.rows, len(dataset))).round().astype(int)
+        rows = []
+        for i in picks:
+            sample = dataset[int(i)]
+            rows.append([(sample[k].permute(1, 2, 0).clamp(0, 1) * 255).round().byte().numpy() for k in keys])
+        write_png(self.path, contact_sheet(rows, [k.rsplit(".", 1)[-1] for k in keys]))
+
+
+class PlotMetrics(L.Callback):
+    """``loss.png`` (train/val loss per step) from the CSV log when training ends."""
+
+    def __init__(self, csv_path: str | Path, path: str | Path) -> None:
+        self.csv_path = Path(csv_path)
+        self.path = Path(path)
+
+    def on_train_end(self, trainer, module) -> None:
+        if trainer.is_global_zero and self.csv_path.exists():
+            from omnivla.training.plots import plot_metrics
+
+            for logger in trainer.loggers:
+                logger.save()
+            plot_metrics(self.csv_path, self.path)

@@ -16,7 +16,7 @@ from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.perception.pipeline import SensorPipeline, build_plugin
 from omnivla.registry import BACKBONES
-from omnivla.training.callbacks import ExportPolicy
+from omnivla.training.callbacks import ExportPolicy, PlotMetrics, PreviewImages
 from omnivla.training.module import OmniVLAModule
 
 log = logging.getLogger(__name__)
@@ -150,6 +150,8 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
             checkpoint,
             L.pytorch.callbacks.LearningRateMonitor(logging_interval="step"),
             ExportPolicy(out_dir / "policy"),
+            PreviewImages(out_dir / "preview.png"),
+            PlotMetrics(out_dir / "csv" / "metrics.csv", out_dir / "loss.png"),
         ],
         default_root_dir=str(out_dir),
         enable_progress_bar=True,
