@@ -47,10 +47,9 @@ def test_multirun_gives_one_folder_per_job_and_survives_a_crashing_job(tiny_over
     out = run_train(
         [
             "-m",
-            *tiny_overrides,
+            *[o for o in tiny_overrides if o != "logger=csv"],  # wandb (offline) on: one run per job
             "train.max_steps=1",
             "representation=rgb,raw,masked",
-            "segmenter.plugin=oracle",
             f"hydra.sweep.dir={tmp_path}/sweep",
         ],
         cwd=tmp_path,
@@ -63,6 +62,7 @@ def test_multirun_gives_one_folder_per_job_and_survives_a_crashing_job(tiny_over
         "2_smolvla-thermal-masked",
     ]
     assert all((p / "metrics.json").exists() and (p / "policy" / "config.json").exists() for p in jobs)
+    assert all(len(list((p / "wandb").glob("offline-run-*"))) == 1 for p in jobs)
 
     crash = run_train(
         [

@@ -68,6 +68,26 @@ def test_train_exports_a_policy_and_resumes_from_the_lightning_checkpoint(tiny_o
     rows = (first / "csv" / "metrics.csv").read_text().splitlines()
     assert "train/loss" in rows[0] and len(rows) > 2
 
+    # the exported folder alone reproduces the trained policy's actions (same weights, processors, stats)
+    from omnivla.backbones.loading import load_policy
+
+    module, datamodule = build(compose_config(overrides, tmp_path / "rebuild"))
+    datamodule.setup("fit")
+    batch = next(iter(datamodule.train_dataloader()))
+    batch.pop("action")
+    loaded, pre, post = load_policy(policy_dir)
+    trained = torch.load(first / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    module.load_state_dict(trained["state_dict"])
+    module.policy.eval()
+    actions = []
+    for policy, preprocess, postprocess in [
+        (module.policy, module.preprocessor, module.postprocessor),
+        (loaded, pre, post),
+    ]:
+        torch.manual_seed(7)
+        actions.append(postprocess(policy.predict_action_chunk(preprocess(dict(batch)))))
+    torch.testing.assert_close(actions[0], actions[1])
+
     second = tmp_path / "second"
     resumed = train(
         compose_config([*overrides, "train.max_steps=6", f"ckpt_path={first}/checkpoints/last.ckpt"], second),
@@ -112,3 +132,32 @@ def test_nonfinite_sensor_frames_never_reach_the_model(tiny_overrides, tmp_path)
     assert set(images) == set(pipeline.sensors)
     for image in images.values():
         assert image.dtype == np.uint8 and (image[labels == 0] == 128).all()
+
+
+def test_users_own_lerobot_dataset_by_repo_id_and_root(tiny_overrides, data_dir, tmp_path):
+    """data=lerobot reads any LeRobotDataset v3 folder; here the synthetic one, addressed like a user's."""
+    synthetic = compose_config(tiny_overrides, tmp_path)
+    _, datamodule = build(synthetic)
+    source = datamodule.source
+    common = [o for o in tiny_overrides if not o.startswith(("data.episode", "data.dir"))]
+    cfg = compose_config(
+        [*common, "data=lerobot", f"data.repo_id={source.repo_id}", f"data.root={source.root}"], tmp_path
+    )
+    module, dm = build(cfg)
+    dm.setup("fit")
+    loss = module.training_step(next(iter(dm.train_dataloader())), 0)
+    assert torch.isfinite(loss)
+
+
+def test_wandb_run_is_grouped_and_tagged_by_the_config_choices(tiny_overrides, tmp_path):
+    from lightning.pytorch.loggers import WandbLogger
+
+    from omnivla.training.train import make_loggers
+
+    overrides = [o for o in tiny_overrides if o != "logger=csv"]
+    cfg = compose_config([*overrides, "sensor=mmwave", "backbone=pi0", "representation=raw"], tmp_path)
+    (wandb_logger,) = [lg for lg in make_loggers(cfg, tmp_path) if isinstance(lg, WandbLogger)]
+    init = wandb_logger._wandb_init
+    assert init["group"] == "pi0-mmwave"
+    assert {"backbone:pi0", "sensor:mmwave", "representation:raw", "segmenter:oracle"} <= set(init["tags"])
+    assert init["name"] == "pi0-mmwave-raw" and wandb_logger._offline
