@@ -2,7 +2,8 @@
 plugin: pi0
 hub_id: lerobot/pi0_base
 pretrained: null
-tokenizer: google/paligemma-3b-pt-224
+# null: the checkpoint's tokenizer, else google/paligemma-3b-pt-224
+tokenizer: null
 tiny: {}
 assets_dir: ${data.dir}/models
 # Any PI0Config field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, dtype.

@@ -2,7 +2,8 @@
 plugin: smolvla
 hub_id: lerobot/smolvla_base
 pretrained: null
-vlm_model_name: HuggingFaceTB/SmolVLM2-500M-Video-Instruct
+# null: the checkpoint's VLM when `pretrained` is set (SmolVLM2-500M-Video-Instruct for smolvla_base)
+vlm_model_name: null
 tiny: {}
 assets_dir: ${data.dir}/models
 # Any SmolVLAConfig field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, optimizer_lr.

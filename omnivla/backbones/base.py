@@ -8,6 +8,7 @@ projector; RGB cameras keep the original one.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import os
 from abc import ABC, abstractmethod
@@ -45,6 +46,52 @@ def resolve_pretrained(name_or_path: str, what: str) -> str:
     return name_or_path
 
 
+class SensorMismatchError(ValueError):
+    """A checkpoint trained with other sensor images than the config or the observation provides."""
+
+
+# Fields that describe this run rather than the pretrained model: never taken from a checkpoint's config.
+RUN_FIELDS = frozenset(
+    {
+        "input_features",
+        "output_features",
+        "device",
+        "pretrained_path",
+        "pretrained_revision",
+        "push_to_hub",
+        "repo_id",
+        "sensor_image_keys",
+        "omnivla_pipeline",
+        # the paper's freezing applies unless the run's own policy overrides say otherwise
+        "freeze_vision_encoder",
+        "train_expert_only",
+    }
+)
+
+
+def checkpoint_fields(path: str, sensor_image_keys: list[str]) -> dict[str, Any]:
+    """The pretrained policy's config fields to start from (architecture, chunking, optimiser presets).
+
+    An OmniVLA checkpoint trained with sensor images must be used with the same ones; an RGB-only
+    checkpoint (smolvla_base, pi0_base, or OmniVLA with representation=rgb) accepts any sensors.
+    """
+    from lerobot.configs.policies import PreTrainedConfig
+
+    config = PreTrainedConfig.from_pretrained(path)
+    trained = list(getattr(config, "sensor_image_keys", None) or [])
+    if trained and sorted(trained) != sorted(sensor_image_keys):
+        raise SensorMismatchError(
+            f"checkpoint '{path}' was trained with sensor images {trained}, but the config provides "
+            f"{list(sensor_image_keys)}; use the same sensors and representation, or start from an RGB-only "
+            f"checkpoint"
+        )
+    return {
+        f.name: getattr(config, f.name)
+        for f in dataclasses.fields(config)
+        if f.init and f.name not in RUN_FIELDS
+    }
+
+
 def make_sensor_projectors(rgb_projector: nn.Module, sensor_keys: list[str]) -> nn.ModuleDict:
     """One trainable copy of the RGB projector per sensor image key (paper III-C initialisation)."""
     projectors = nn.ModuleDict()
@@ -76,10 +123,25 @@ def copy_missing_projectors(
     return copied
 
 
-def parameter_report(policy: nn.Module) -> dict[str, int]:
-    total = sum(p.numel() for p in policy.parameters())
-    trainable = sum(p.numel() for p in policy.parameters() if p.requires_grad)
-    return {"params_total": total, "params_trainable": trainable}
+def parameter_report(policy: nn.Module) -> dict[str, dict[str, int]]:
+    """Trainable and total parameter counts per part (vision encoder, projectors, LLM, expert, all).
+
+    Parts come from the policy's ``parameter_groups`` (name fragments); the rest is counted as "other".
+    """
+    groups: dict[str, tuple[str, ...]] = getattr(policy, "parameter_groups", {})
+    report = {name: {"trainable": 0, "total": 0} for name in [*groups, "other", "all"]}
+    for param_name, param in policy.named_parameters():
+        part = next((g for g, frags in groups.items() if any(f in param_name for f in frags)), "other")
+        for key in (part, "all"):
+            report[key]["total"] += param.numel()
+            report[key]["trainable"] += param.numel() if param.requires_grad else 0
+    return {k: v for k, v in report.items() if v["total"] or k == "all"}
+
+
+def format_parameter_report(report: dict[str, dict[str, int]]) -> str:
+    lines = [f"{'part':<18}{'trainable':>14}{'total':>14}"]
+    lines += [f"{name:<18}{c['trainable']:>14,}{c['total']:>14,}" for name, c in report.items()]
+    return "\n".join(lines)
 
 
 class BackbonePlugin(ABC):

@@ -11,7 +11,7 @@ import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from omegaconf import DictConfig, OmegaConf
 
-from omnivla.backbones.base import parameter_report
+from omnivla.backbones.base import format_parameter_report, parameter_report
 from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.perception.pipeline import SensorPipeline, build_plugin
@@ -131,7 +131,10 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     out_dir = Path(out_dir)
     L.seed_everything(cfg.seed, workers=True)
     module, datamodule = build(cfg)
-    log.info("parameters: %s", parameter_report(module.policy))
+    log.info(
+        "parameters (frozen = total - trainable):\n%s",
+        format_parameter_report(parameter_report(module.policy)),
+    )
     checkpoint = L.pytorch.callbacks.ModelCheckpoint(
         dirpath=out_dir / "checkpoints",
         save_last=True,

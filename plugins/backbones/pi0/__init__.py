@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omnivla.backbones.base import BackbonePlugin, resolve_pretrained
+from omnivla.backbones.base import BackbonePlugin, checkpoint_fields, resolve_pretrained
 from omnivla.backbones.tiny_assets import write_tiny_tokenizer
 from omnivla.registry import BACKBONES
 
@@ -44,7 +44,7 @@ class Pi0Backbone(BackbonePlugin):
         self,
         pretrained: str | None = None,
         hub_id: str = "lerobot/pi0_base",
-        tokenizer: str = PALIGEMMA_TOKENIZER,
+        tokenizer: str | None = None,
         tiny: dict[str, int] | None = None,
         assets_dir: str = "data/models",
         policy: dict[str, Any] | None = None,
@@ -59,37 +59,39 @@ class Pi0Backbone(BackbonePlugin):
     def preflight(self) -> None:
         if self.pretrained:
             resolve_pretrained(self.pretrained, "Pi0 policy")
-            resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
+            if self.tokenizer:
+                resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
 
     def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
-        overrides = dict(self.policy_overrides)
-        tiny = None
+        from .modeling import OmniVLAPi0Config  # registers the policy type before configs load
+
         if self.pretrained:
             self.preflight()
-            tokenizer = self.tokenizer
+            fields = checkpoint_fields(self.pretrained, list(sensor_image_keys))
+            fields["tokenizer_name"] = self.tokenizer or fields.get("tokenizer_name") or PALIGEMMA_TOKENIZER
         elif self.tiny is not None:
             spec = TinyPi0Spec(**self.tiny)
             folder = Path(self.assets_dir).expanduser().resolve() / f"tiny_tokenizer_{spec.vocab_size}"
-            tokenizer = str(write_tiny_tokenizer(folder, spec.vocab_size))
-            tiny = dict(self.tiny)
-            overrides.setdefault("image_resolution", (spec.image_size, spec.image_size))
-        else:
-            tokenizer = resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
-        if "image_resolution" in overrides:
-            overrides["image_resolution"] = tuple(overrides["image_resolution"])
-        from .modeling import OmniVLAPi0Config
-
+            fields = {
+                "tokenizer_name": str(write_tiny_tokenizer(folder, spec.vocab_size)),
+                "tiny_gemma": dict(self.tiny),
+                "image_resolution": (spec.image_size, spec.image_size),
+            }
+        else:  # gemma_2b + gemma_300m from scratch
+            tokenizer = resolve_pretrained(self.tokenizer or PALIGEMMA_TOKENIZER, "PaliGemma tokenizer")
+            fields = {"tokenizer_name": tokenizer}
+        fields.update(self.policy_overrides)
+        if "image_resolution" in fields:
+            fields["image_resolution"] = tuple(fields["image_resolution"])
         return OmniVLAPi0Config(
             input_features=input_features,
             output_features=output_features,
             sensor_image_keys=list(sensor_image_keys),
             omnivla_pipeline=pipeline,
-            tiny_gemma=tiny,
-            tokenizer_name=tokenizer,
             device=device,
             pretrained_path=self.pretrained,
             push_to_hub=False,
-            **overrides,
+            **fields,
         )
 
     def policy_class(self) -> type:

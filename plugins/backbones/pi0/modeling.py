@@ -6,6 +6,7 @@ lerobot's module globals are never touched. With ``pretrained`` set, real weight
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -23,11 +24,16 @@ from lerobot.processor import (
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
+from safetensors.torch import load_file
 from torch import nn
 from transformers import CONFIG_MAPPING
+from transformers.utils import cached_file
 
-from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
+from omnivla.backbones.base import copy_missing_projectors
+from omnivla.backbones.mixins import PROJECTOR_PREFIX, SensorProjectorModel, SensorProjectorPolicy
 from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, TinyPi0Spec
+
+log = logging.getLogger(__name__)
 
 
 @PreTrainedConfig.register_subclass("omnivla_pi0")
@@ -41,6 +47,8 @@ class OmniVLAPi0Config(PI0Config):
     tokenizer_name: str = PALIGEMMA_TOKENIZER
     # The paper freezes the vision encoder (lerobot's Pi0 default leaves it trainable).
     freeze_vision_encoder: bool = True
+    # lerobot 0.6.1's Pi0 loss averages over padded steps past the episode end; mask them (False: lerobot's).
+    mask_padded_actions: bool = True
 
 
 class TinyPaliGemmaWithExpert(PaliGemmaWithExpertModel):
@@ -112,6 +120,23 @@ class OmniVLAPi0Model(SensorProjectorModel, PI0Pytorch):
         else:
             self._init_tiny(config, rtc_processor, TinyPi0Spec(**config.tiny_gemma))
         self.init_projectors(config)
+        self.freeze_unused_parameters()
+
+    def freeze_unused_parameters(self) -> None:
+        """Freeze what never receives a gradient: both lm_heads, the VLM's final norm and the parts of its
+        last layer after attention (the expert reads only that layer's keys/values).
+
+        Training is unchanged (they had no gradient); DDP without find_unused_parameters then works, and
+        the trainable-parameter count is honest. SmolVLA's wrapper in lerobot does the same.
+        """
+        paligemma = self.paligemma_with_expert.paligemma
+        last = f"model.language_model.layers.{len(paligemma.model.language_model.layers) - 1}."
+        unused = ("lm_head.", "model.language_model.norm.", f"{last}self_attn.o_proj.", f"{last}mlp.")
+        for name, param in paligemma.named_parameters():
+            if name.startswith(unused) or name.startswith(f"{last}post_attention_layernorm."):
+                param.requires_grad = False
+        for param in self.paligemma_with_expert.gemma_expert.lm_head.parameters():
+            param.requires_grad = False
 
     def _init_tiny(self, config: OmniVLAPi0Config, rtc_processor, spec: TinyPi0Spec) -> None:
         # Mirrors PI0Pytorch.__init__, with the tiny PaliGemma in place of the gemma_2b/300m variants.
@@ -159,6 +184,13 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
 
     config_class = OmniVLAPi0Config
     name = "omnivla_pi0"
+    parameter_groups = {
+        "vision encoder": ("vision_tower",),
+        "sensor projectors": ("sensor_projectors",),
+        "RGB projector": ("multi_modal_projector",),
+        "language model": ("language_model", "lm_head"),
+        "action expert": ("gemma_expert", "action_", "state_proj"),
+    }
 
     def __init__(self, config: OmniVLAPi0Config, **kwargs) -> None:
         PreTrainedPolicy.__init__(self, config)
@@ -174,6 +206,66 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
     def _preprocess_images(self, batch):
         self.check_images(batch)
         return super()._preprocess_images(batch)
+
+    def forward(self, batch: dict[str, torch.Tensor], reduction: str = "mean"):
+        """PI0Policy.forward, with steps past the episode end (``action_is_pad``) left out of the loss.
+
+        Padded steps are also set to the last real action before noising (lerobot already repeats it
+        there), so whatever a dataset stores past the end changes neither the inputs nor the loss.
+        """
+        if not self.config.mask_padded_actions or "action_is_pad" not in batch:
+            return super().forward(batch, reduction=reduction)
+        images, img_masks = self._preprocess_images(batch)
+        lang = (batch["observation.language.tokens"], batch["observation.language.attention_mask"])
+        pad = batch["action_is_pad"]
+        steps = torch.arange(pad.shape[1], device=pad.device).expand_as(pad)
+        last_real = torch.cummax(torch.where(pad, torch.zeros_like(steps), steps), dim=1).values
+        actions = self.prepare_action(batch)
+        actions = actions.gather(1, last_real[..., None].expand_as(actions))
+        state = self.prepare_state(batch)
+        noise = self.model.sample_noise(actions.shape, actions.device)  # same RNG order as lerobot's
+        time = self.model.sample_time(actions.shape[0], actions.device)
+        losses = self.model.forward(images, img_masks, *lang, state, actions, noise, time)
+        losses = losses[:, :, : self.config.output_features["action"].shape[0]]
+        valid = (~pad).unsqueeze(-1).to(losses.dtype)
+        count = (valid.sum(dim=(1, 2)) * losses.shape[-1]).clamp_min(1)
+        per_sample = (losses * valid).sum(dim=(1, 2)) / count
+        info = {"loss_per_dim": ((losses * valid).sum(dim=(0, 1)) / valid.sum().clamp_min(1)).tolist()}
+        if reduction == "none":
+            info["loss"] = per_sample.mean().item()
+            return per_sample, info
+        loss = (losses * valid).sum() / count.sum()
+        info["loss"] = loss.item()
+        return loss, info
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = False, **kwargs):
+        """Load lerobot Pi0 weights (e.g. pi0_base) or an OmniVLA-Pi0 checkpoint, loudly.
+
+        lerobot's PI0Policy.from_pretrained loads with strict=True and, on any error (such as the sensor
+        projectors a pi0_base checkpoint lacks), prints a warning and returns the randomly initialised
+        model. Here missing sensor projectors are copied from the loaded RGB projector, and any other
+        mismatch raises.
+        """
+        path = str(pretrained_name_or_path)
+        if config is None:
+            config = PreTrainedConfig.from_pretrained(path, **kwargs)
+        policy = cls(config)
+        state = policy._fix_pytorch_state_dict_keys(load_file(cached_file(path, "model.safetensors")), config)
+        state = {k if k.startswith("model.") else f"model.{k}": v for k, v in state.items()}
+        missing, unexpected = policy.load_state_dict(state, strict=False)
+        policy.projectors_copied_from_rgb = copy_missing_projectors(
+            policy.model.sensor_projectors, policy.model.rgb_projector, missing, PROJECTOR_PREFIX
+        )
+        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
+        if missing or unexpected:
+            message = f"{path}: missing keys {missing[:8]}, unexpected keys {unexpected[:8]}"
+            if strict:
+                raise RuntimeError(message)
+            log.warning("checkpoint mismatch: %s", message)
+        policy.to(config.device)
+        policy.eval()
+        return policy
 
 
 def make_omnivla_pi0_processors(config: OmniVLAPi0Config, dataset_stats=None):

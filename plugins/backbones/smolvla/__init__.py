@@ -8,11 +8,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from omnivla.backbones.base import BackbonePlugin, resolve_pretrained
+from omnivla.backbones.base import BackbonePlugin, checkpoint_fields, resolve_pretrained
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
 from omnivla.registry import BACKBONES
 
 POLICY_TYPE = "omnivla_smolvla"
+DEFAULT_VLM = "HuggingFaceTB/SmolVLM2-500M-Video-Instruct"
 
 
 @BACKBONES.register("smolvla")
@@ -25,7 +26,7 @@ class SmolVLABackbone(BackbonePlugin):
         self,
         pretrained: str | None = None,
         hub_id: str = "lerobot/smolvla_base",
-        vlm_model_name: str = "HuggingFaceTB/SmolVLM2-500M-Video-Instruct",
+        vlm_model_name: str | None = None,
         tiny: dict[str, int] | None = None,
         assets_dir: str = "data/models",
         policy: dict[str, Any] | None = None,
@@ -40,38 +41,42 @@ class SmolVLABackbone(BackbonePlugin):
     def preflight(self) -> None:
         if self.pretrained:
             resolve_pretrained(self.pretrained, "SmolVLA policy")
-            resolve_pretrained(self.vlm_model_name, "SmolVLM")
+            if self.vlm_model_name:
+                resolve_pretrained(self.vlm_model_name, "SmolVLM")
 
     def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
-        overrides = dict(self.policy_overrides)
+        from .modeling import OmniVLASmolVLAConfig  # registers the policy type before configs load
+
         if self.pretrained:
             self.preflight()
-            vlm, tiny = self.vlm_model_name, None
-            overrides.setdefault("load_vlm_weights", True)
+            fields = checkpoint_fields(self.pretrained, list(sensor_image_keys))
+            fields["load_vlm_weights"] = False  # every weight, the VLM's included, comes from the checkpoint
+            fields["vlm_model_name"] = self.vlm_model_name or fields.get("vlm_model_name") or DEFAULT_VLM
         elif self.tiny is not None:
             spec = TinyVLMSpec(**self.tiny)
             vlm = str(Path(self.assets_dir).expanduser().resolve() / f"tiny_smolvlm_{_spec_tag(spec)}")
             write_tiny_smolvlm(vlm, spec)
-            tiny = dict(self.tiny)
-            overrides.setdefault("resize_imgs_with_padding", (spec.image_size, spec.image_size))
-            overrides.setdefault("num_vlm_layers", spec.text_layers)
-        else:
-            vlm, tiny = resolve_pretrained(self.vlm_model_name, "SmolVLM"), None
-        if "resize_imgs_with_padding" in overrides:
-            overrides["resize_imgs_with_padding"] = tuple(overrides["resize_imgs_with_padding"])
-        from .modeling import OmniVLASmolVLAConfig
-
+            fields = {
+                "vlm_model_name": vlm,
+                "tiny_vlm": dict(self.tiny),
+                "resize_imgs_with_padding": (spec.image_size, spec.image_size),
+                "num_vlm_layers": spec.text_layers,
+            }
+        else:  # a real SmolVLM, new action expert
+            vlm = resolve_pretrained(self.vlm_model_name or DEFAULT_VLM, "SmolVLM")
+            fields = {"vlm_model_name": vlm, "load_vlm_weights": True}
+        fields.update(self.policy_overrides)
+        if "resize_imgs_with_padding" in fields:
+            fields["resize_imgs_with_padding"] = tuple(fields["resize_imgs_with_padding"])
         return OmniVLASmolVLAConfig(
             input_features=input_features,
             output_features=output_features,
             sensor_image_keys=list(sensor_image_keys),
             omnivla_pipeline=pipeline,
-            vlm_model_name=vlm,
-            tiny_vlm=tiny,
             device=device,
             pretrained_path=self.pretrained,
             push_to_hub=False,
-            **overrides,
+            **fields,
         )
 
     def policy_class(self) -> type:

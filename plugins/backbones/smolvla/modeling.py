@@ -88,6 +88,13 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
 
     config_class = OmniVLASmolVLAConfig
     name = "omnivla_smolvla"
+    parameter_groups = {
+        "vision encoder": ("vision_model",),
+        "sensor projectors": ("sensor_projectors",),
+        "RGB projector": ("model.connector",),
+        "language model": ("text_model", "lm_head"),
+        "action expert": ("lm_expert", "action_", "state_proj"),
+    }
 
     def __init__(self, config: OmniVLASmolVLAConfig, **kwargs) -> None:
         if config.tiny_vlm is not None:

@@ -1,0 +1,221 @@
+"""Backbones at full fidelity: vanilla lerobot with rgb, the paper's freezing, pretrained initialisation."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
+from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
+
+from omnivla.backbones.base import SensorMismatchError, parameter_report
+from omnivla.perception.pipeline import build_plugin
+from omnivla.registry import BACKBONES
+from tests.backbone_utils import CHUNK, batch, features, make_tiny
+
+CAMERA = "observation.images.top"
+THERMAL = "observation.images.thermal"
+
+
+@pytest.fixture(scope="module")
+def assets(tmp_path_factory):
+    return tmp_path_factory.mktemp("models")
+
+
+def prefix_inputs(policy, backbone, b):
+    prepare = policy.prepare_images if backbone == "smolvla" else policy._preprocess_images
+    images, masks = prepare(b)
+    lang = (b["observation.language.tokens"], b["observation.language.attention_mask"])
+    extra = {"state": policy.prepare_state(b)} if backbone == "smolvla" else {}
+    return (images, masks, *lang), extra
+
+
+@pytest.mark.parametrize(("backbone", "vanilla"), [("smolvla", VLAFlowMatching), ("pi0", PI0Pytorch)])
+def test_rgb_prefix_is_lerobots_own(backbone, vanilla, assets):
+    """With no sensor images, the prefix equals lerobot's embed_prefix exactly (the only overridden step)."""
+    _, policy, pre, _ = make_tiny(backbone, [], assets)
+    b = pre(batch([CAMERA]))
+    args, extra = prefix_inputs(policy, backbone, b)
+    with torch.no_grad():
+        ours = policy.model.embed_prefix(*args, **extra)
+        theirs = vanilla.embed_prefix(policy.model, *args, **extra)
+    for a, t in zip(ours, theirs, strict=True):
+        torch.testing.assert_close(a, t, rtol=0, atol=0)
+
+
+def test_rgb_policy_equals_vanilla_lerobot_smolvla(assets):
+    _, ours, pre, _ = make_tiny("smolvla", [], assets)
+    cfg = ours.config
+    inputs, outputs = features([])
+    vanilla = SmolVLAPolicy(
+        SmolVLAConfig(
+            input_features=inputs,
+            output_features=outputs,
+            vlm_model_name=cfg.vlm_model_name,
+            resize_imgs_with_padding=cfg.resize_imgs_with_padding,
+            num_vlm_layers=cfg.num_vlm_layers,
+            chunk_size=CHUNK,
+            n_action_steps=CHUNK,
+            freeze_vision_encoder=cfg.freeze_vision_encoder,
+            train_expert_only=cfg.train_expert_only,
+            device="cpu",
+        )
+    )
+    missing, unexpected = vanilla.load_state_dict(ours.state_dict(), strict=True)
+    assert not missing and not unexpected
+    b = pre(batch([CAMERA]))
+    noise = torch.randn(2, CHUNK, cfg.max_action_dim, generator=torch.Generator().manual_seed(1))
+    time = torch.tensor([0.3, 0.8])
+    loss_ours, _ = ours.forward(dict(b), noise=noise, time=time)
+    loss_vanilla, _ = vanilla.forward(dict(b), noise=noise, time=time)
+    torch.testing.assert_close(loss_ours, loss_vanilla, rtol=0, atol=0)
+    ours.eval(), vanilla.eval()
+    b.pop("action")
+    torch.testing.assert_close(
+        ours.predict_action_chunk(dict(b), noise=noise), vanilla.predict_action_chunk(dict(b), noise=noise)
+    )
+
+
+def _pi0_loss(policy, b):
+    torch.manual_seed(0)
+    return policy.forward(dict(b))[0].item()
+
+
+def test_pi0_padded_steps_no_longer_count_in_the_loss(assets):
+    _, policy, pre, _ = make_tiny("pi0", [THERMAL], assets)
+    policy.train()
+    b = pre(batch([THERMAL, CAMERA]))
+    pad = torch.zeros(2, CHUNK, dtype=torch.bool)
+    pad[:, 3:] = True  # the episode ended after 3 steps
+    b["action_is_pad"] = pad
+    changed = dict(b)
+    changed["action"] = b["action"].clone()
+    changed["action"][:, 3:] += 5.0  # what lerobot repeats past the end must not matter
+    assert _pi0_loss(policy, b) == pytest.approx(_pi0_loss(policy, changed), abs=1e-6)
+
+    policy.config.mask_padded_actions = False  # lerobot 0.6.1's behaviour: padded steps change the loss
+    assert _pi0_loss(policy, b) != pytest.approx(_pi0_loss(policy, changed), abs=1e-3)
+
+    no_pad = dict(b, action_is_pad=torch.zeros(2, CHUNK, dtype=torch.bool))
+    lerobot_loss = _pi0_loss(policy, no_pad)
+    policy.config.mask_padded_actions = True
+    assert _pi0_loss(policy, no_pad) == pytest.approx(lerobot_loss, abs=1e-6)
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_freezing_follows_the_paper_and_is_configurable(backbone, assets):
+    _, policy, _, _ = make_tiny(backbone, [THERMAL], assets)
+    report = parameter_report(policy)
+    assert report["vision encoder"]["trainable"] == 0 < report["vision encoder"]["total"]
+    assert report["sensor projectors"]["trainable"] == report["sensor projectors"]["total"] > 0
+    assert report["language model"]["trainable"] > 0
+    assert report["action expert"]["trainable"] > 0
+    assert report["all"]["total"] == sum(p.numel() for p in policy.parameters())
+
+    _, expert_only, _, _ = make_tiny(backbone, [THERMAL], assets, train_expert_only=True)
+    report = parameter_report(expert_only)
+    assert report["language model"]["trainable"] == 0 and report["vision encoder"]["trainable"] == 0
+    assert report["action expert"]["trainable"] > 0
+    assert report["sensor projectors"]["trainable"] == report["sensor projectors"]["total"]
+
+
+def _save_rgb_checkpoint(backbone, assets, folder, chunk=7):
+    """A stand-in for smolvla_base / pi0_base: an RGB-only checkpoint with its own weights and chunk size."""
+    if backbone == "smolvla":
+        _, ours, _, _ = make_tiny("smolvla", [], assets)
+        inputs, outputs = features([])
+        cfg = ours.config
+        policy = SmolVLAPolicy(
+            SmolVLAConfig(
+                input_features=inputs,
+                output_features=outputs,
+                vlm_model_name=cfg.vlm_model_name,
+                resize_imgs_with_padding=cfg.resize_imgs_with_padding,
+                num_vlm_layers=cfg.num_vlm_layers,
+                chunk_size=chunk,
+                n_action_steps=chunk,
+                device="cpu",
+            )
+        )
+    else:
+        _, policy, _, _ = make_tiny("pi0", [], assets, chunk_size=chunk, n_action_steps=chunk)
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(torch.randn_like(p) * 0.01)  # weights no fresh init would give
+    policy.save_pretrained(folder)
+    return policy
+
+
+def _from_pretrained(backbone, folder, sensor_keys, assets, extra=None):
+    params = {"plugin": backbone, "pretrained": str(folder), "assets_dir": str(assets), **(extra or {})}
+    plugin = build_plugin(BACKBONES, params, "backbone")
+    inputs, outputs = features(sensor_keys)
+    config = plugin.make_config(inputs, outputs, sensor_keys, {}, "cpu")
+    return config, plugin.build_policy(config)
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_pretrained_rgb_checkpoint_seeds_the_sensor_projector_from_its_rgb_projector(
+    backbone, assets, tmp_path
+):
+    source = _save_rgb_checkpoint(backbone, assets, tmp_path / "base")
+    config, policy = _from_pretrained(backbone, tmp_path / "base", [THERMAL], assets)
+    assert config.chunk_size == 7  # architecture and chunking come from the checkpoint
+    assert config.freeze_vision_encoder and not config.train_expert_only  # the paper's freezing
+    loaded = dict(policy.state_dict())
+    for key, value in source.state_dict().items():
+        torch.testing.assert_close(loaded[key], value, rtol=0, atol=0, msg=key)  # nothing left random
+    rgb = policy.model.rgb_projector.state_dict()
+    for key, value in policy.model.sensor_projectors["thermal"].state_dict().items():
+        torch.testing.assert_close(value, rgb[key], rtol=0, atol=0)
+    assert policy.projectors_copied_from_rgb == ["thermal"]
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_omnivla_checkpoint_restores_its_trained_projectors(backbone, assets, tmp_path):
+    _, trained, _, _ = make_tiny(backbone, [THERMAL], assets)
+    with torch.no_grad():
+        for p in trained.model.sensor_projectors.parameters():
+            p.mul_(-2.0)  # trained away from the RGB projector
+    trained.save_pretrained(tmp_path / "omni")
+    _, policy = _from_pretrained(backbone, tmp_path / "omni", [THERMAL], assets)
+    assert policy.projectors_copied_from_rgb == []
+    want = trained.model.sensor_projectors.state_dict()
+    for key, value in policy.model.sensor_projectors.state_dict().items():
+        torch.testing.assert_close(value, want[key], rtol=0, atol=0)
+
+
+def test_checkpoint_with_other_sensors_is_refused_naming_both(assets, tmp_path):
+    _, trained, _, _ = make_tiny("smolvla", [THERMAL], assets)
+    trained.save_pretrained(tmp_path / "omni")
+    with pytest.raises(SensorMismatchError, match=r"thermal.*observation\.images\.mmwave"):
+        _from_pretrained("smolvla", tmp_path / "omni", ["observation.images.mmwave"], assets)
+
+
+def test_lerobots_own_factory_loads_an_omnivla_checkpoint(assets, tmp_path):
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class
+
+    from omnivla_plugins.backbones.smolvla.modeling import OmniVLASmolVLAPolicy
+
+    _, trained, _, _ = make_tiny("smolvla", [THERMAL], assets)
+    trained.save_pretrained(tmp_path / "omni")
+    config = PreTrainedConfig.from_pretrained(tmp_path / "omni")
+    assert config.type == "omnivla_smolvla"
+    assert list(config.image_features) == [THERMAL, CAMERA]  # token order is recorded
+    policy_cls = get_policy_class(config.type)
+    assert policy_cls is OmniVLASmolVLAPolicy
+    policy = policy_cls.from_pretrained(tmp_path / "omni")
+    assert policy.config.sensor_image_keys == [THERMAL]
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_every_trainable_parameter_gets_a_gradient(backbone, assets):
+    """DDP without find_unused_parameters needs it; frozen parts must get none."""
+    _, policy, pre, _ = make_tiny(backbone, [THERMAL], assets)
+    policy.train()
+    loss, _ = policy.forward(pre(batch([THERMAL, CAMERA])))
+    loss.backward()
+    no_grad = [n for n, p in policy.named_parameters() if p.requires_grad and p.grad is None]
+    assert no_grad == []
+    assert all(p.grad is None for p in policy.parameters() if not p.requires_grad)
