@@ -1,0 +1,141 @@
+"""Act on what a robot provides: RGB frames, raw sensor frames, joint state and the task text.
+
+``OmniVLAPolicy.from_pretrained(folder)`` rebuilds the sensor pipeline recorded in the checkpoint
+(sensors, calibration, colormap ranges, representation, segmenter, prompter), so the raw frames of
+DESIGN.md go through the same code as in training, then through lerobot's processors and the policy.
+Images of any size are accepted: sensor images are made at the RGB frame's size and the backbone resizes
+with padding to its input resolution, as lerobot does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from omnivla.backbones.base import SensorMismatchError
+from omnivla.backbones.loading import load_policy
+from omnivla.perception.pipeline import IMAGE_KEY_PREFIX, SensorPipeline
+from omnivla.sensors.base import RAW_KEY_PREFIX
+
+MissingSensor = Literal["error", "blank"]
+
+
+class OmniVLAPolicy:
+    """A trained OmniVLA policy that takes raw observations; ``select_action`` per control step."""
+
+    def __init__(
+        self,
+        policy,
+        preprocessor,
+        postprocessor,
+        pipeline: SensorPipeline,
+        missing_sensor: MissingSensor = "error",
+    ) -> None:
+        if missing_sensor not in ("error", "blank"):
+            raise ValueError(f"missing_sensor must be 'error' or 'blank', got '{missing_sensor}'")
+        self.policy = policy
+        self.preprocessor = preprocessor
+        self.postprocessor = postprocessor
+        self.pipeline = pipeline
+        self.missing_sensor = missing_sensor
+        self.camera_keys = [k for k in policy.config.image_features if k not in pipeline.sensor_image_keys]
+        #: what the last observation needed, e.g. {"blank_sensors": ["mmwave"]}; streams of sensors the
+        #: checkpoint does not use are ignored
+        self.last_flags: dict[str, list[str]] = {}
+
+    @classmethod
+    def from_pretrained(
+        cls, folder: str | Path, device: str | None = None, missing_sensor: MissingSensor = "error"
+    ) -> OmniVLAPolicy:
+        policy, pre, post = load_policy(folder, device=device)
+        spec = policy.config.omnivla_pipeline
+        if not spec or "sensor" not in spec:
+            raise ValueError(f"{folder}: the checkpoint carries no sensor pipeline config (omnivla_pipeline)")
+        pipeline = SensorPipeline.from_config(
+            spec["sensor"],
+            spec["representation"],
+            spec["segmenter"],
+            spec["prompter"],
+            rgb_key=spec["rgb_key"],
+        )
+        return cls(policy, pre, post, pipeline, missing_sensor=missing_sensor)
+
+    def reset(self) -> None:
+        """Call between episodes: clears the action queue (and temporal state of the segmenter)."""
+        self.policy.reset()
+        reset = getattr(self.pipeline, "reset", None)
+        if reset is not None:
+            reset()
+
+    def _raw_frames(self, observation: Mapping[str, Any]) -> tuple[dict[str, np.ndarray], list[str]]:
+        expected = sorted(self.pipeline.sensors)
+        provided = sorted(k[len(RAW_KEY_PREFIX) :] for k in observation if k.startswith(RAW_KEY_PREFIX))
+        missing = [s for s in expected if s not in provided]
+        if missing and self.missing_sensor == "error":
+            raise SensorMismatchError(
+                f"the checkpoint was trained with sensors {expected}; the observation provides {provided} "
+                f"(missing: {missing}; set missing_sensor='blank' to act without them)"
+            )
+        return {s: np.asarray(observation[RAW_KEY_PREFIX + s]) for s in expected if s not in missing}, missing
+
+    def _images(self, rgb: np.ndarray, raw: dict, missing: list[str], task: str, observation) -> dict:
+        if not missing:
+            return self.pipeline.images(rgb, raw, task, observation)
+        present = SensorPipeline(
+            sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing},
+            mode=self.pipeline.mode,
+            segmenter=self.pipeline.segmenter,
+            prompter=self.pipeline.prompter,
+            alpha=self.pipeline.alpha,
+            rgb_key=self.pipeline.rgb_key,
+        )
+        images = present.images(rgb, raw, task, observation) if present.sensors else {}
+        for name in missing:  # blank: nothing measured, so nothing overlaid (masked) / no signal (raw)
+            images[name] = rgb.copy() if self.pipeline.mode == "masked" else np.zeros_like(rgb)
+        return images
+
+    def _batch(self, observation: Mapping[str, Any]) -> dict[str, Any]:
+        rgb_key = self.pipeline.rgb_key
+        for key in (rgb_key, "observation.state", "task"):
+            if key not in observation:
+                raise KeyError(f"observation has no '{key}' (it has: {sorted(observation)})")
+        rgb = _as_uint8_rgb(observation[rgb_key], rgb_key)
+        raw, missing = self._raw_frames(observation)
+        self.last_flags = {"blank_sensors": missing} if missing else {}
+        task = str(observation["task"])
+        images = self._images(rgb, raw, missing, task, observation) if self.pipeline.mode != "rgb" else {}
+        batch: dict[str, Any] = {"task": [task]}
+        for key in self.camera_keys:
+            batch[key] = _to_tensor(_as_uint8_rgb(observation[key], key) if key != rgb_key else rgb)
+        for name, image in images.items():
+            batch[IMAGE_KEY_PREFIX + name] = _to_tensor(image)
+        state = torch.as_tensor(np.asarray(observation["observation.state"], dtype=np.float32))
+        batch["observation.state"] = state[None]
+        return batch
+
+    @torch.no_grad()
+    def predict_action_chunk(self, observation: Mapping[str, Any]) -> np.ndarray:
+        """(chunk, action_dim) unnormalised actions for this observation."""
+        actions = self.policy.predict_action_chunk(self.preprocessor(self._batch(observation)))
+        return self.postprocessor(actions)[0].cpu().numpy()
+
+    @torch.no_grad()
+    def select_action(self, observation: Mapping[str, Any]) -> np.ndarray:
+        """The next (action_dim,) action; a new chunk is predicted when the queue is empty."""
+        action = self.policy.select_action(self.preprocessor(self._batch(observation)))
+        return self.postprocessor(action)[0].cpu().numpy()
+
+
+def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:
+    array = np.asarray(image)
+    if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
+        raise ValueError(f"'{key}' must be a uint8 (H, W, 3) RGB frame, got {array.dtype} {array.shape}")
+    return array
+
+
+def _to_tensor(image: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float().div_(255.0)
