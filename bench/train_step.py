@@ -23,7 +23,7 @@ import torch  # noqa: E402
 from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig  # noqa: E402
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy  # noqa: E402
 
-from tests.backbone_utils import batch, features, make_tiny  # noqa: E402
+from omnivla.backbones.testing import batch, features, make_tiny  # noqa: E402
 
 SENSOR = "observation.images.thermal"
 CAMERA = "observation.images.top"

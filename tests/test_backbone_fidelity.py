@@ -11,7 +11,7 @@ from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatc
 from omnivla.backbones.base import SensorMismatchError, parameter_report
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
-from tests.backbone_utils import CHUNK, batch, features, make_tiny
+from omnivla.backbones.testing import CHUNK, batch, features, make_tiny
 
 CAMERA = "observation.images.top"
 THERMAL = "observation.images.thermal"

@@ -9,7 +9,7 @@ import torch
 from omnivla.backbones.base import PretrainedUnavailableError
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
-from tests.backbone_utils import batch, make_tiny
+from omnivla.backbones.testing import batch, make_tiny
 
 SENSORS = ["observation.images.thermal", "observation.images.mmwave"]
 CAMERA = "observation.images.top"
@@ -75,7 +75,7 @@ ROUND_TRIP = """
 import json, sys, torch
 sys.path.insert(0, {root!r})
 from omnivla.backbones.loading import load_policy
-from tests.backbone_utils import batch
+from omnivla.backbones.testing import batch
 policy, pre, post = load_policy({folder!r})
 assert type(policy).__name__ == {cls!r}, type(policy)
 b = batch({keys!r}); b.pop("action")

@@ -1,4 +1,4 @@
-"""Build tiny OmniVLA policies straight from features (no dataset), for backbone tests and benches."""
+"""Tiny OmniVLA policies built straight from features (no dataset): for tests, benchmarks and examples."""
 
 from __future__ import annotations
 
@@ -24,7 +24,10 @@ def stats(keys_dims: dict[str, int]) -> dict:
     return {k: {"mean": torch.zeros(d), "std": torch.ones(d)} for k, d in keys_dims.items()}
 
 
-def make_tiny(backbone: str, sensor_keys: list[str], assets: Path, **policy):
+def make_tiny(
+    backbone: str, sensor_keys: list[str], assets: Path, camera_keys=("observation.images.top",), **policy
+):
+    """(plugin, policy, preprocessor, postprocessor) of a tiny random policy; ``policy``: config overrides."""
     plugin = build_plugin(
         BACKBONES,
         {
@@ -35,7 +38,7 @@ def make_tiny(backbone: str, sensor_keys: list[str], assets: Path, **policy):
         },
         "backbone",
     )
-    inputs, outputs = features(sensor_keys)
+    inputs, outputs = features(sensor_keys, camera_keys)
     config = plugin.make_config(inputs, outputs, sensor_keys, {"sensor": {}}, "cpu")
     policy = plugin.build_policy(config)
     pre, post = plugin.make_processors(config, stats({"observation.state": STATE_DIM, "action": ACTION_DIM}))
