@@ -9,9 +9,9 @@ from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
 
 from omnivla.backbones.base import SensorMismatchError, parameter_report
+from omnivla.backbones.testing import CHUNK, batch, features, make_tiny
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
-from omnivla.backbones.testing import CHUNK, batch, features, make_tiny
 
 CAMERA = "observation.images.top"
 THERMAL = "observation.images.thermal"

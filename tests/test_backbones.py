@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from omnivla.backbones.base import PretrainedUnavailableError
+from omnivla.backbones.testing import batch, make_tiny
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
-from omnivla.backbones.testing import batch, make_tiny
 
 SENSORS = ["observation.images.thermal", "observation.images.mmwave"]
 CAMERA = "observation.images.top"
