@@ -64,3 +64,21 @@ def test_experiment_configs_compose(experiment, tmp_path):
 def test_every_yaml_is_reachable():
     for path in CONF.rglob("*.yaml"):
         assert path.parent == CONF or path.parent.name in [*GROUPS, "experiment"], Path(path)
+
+
+def test_fsdp_trainer_wraps_each_transformer_block(tmp_path):
+    from lightning.pytorch.strategies import FSDPStrategy
+    from torch import nn
+
+    from omnivla.training.strategies import is_transformer_block
+    from omnivla.training.train import trainer_kwargs
+
+    cfg = compose_config(["trainer=fsdp", "backbone=pi0"], tmp_path)
+    strategy = trainer_kwargs(cfg.trainer)["strategy"]
+    assert isinstance(strategy, FSDPStrategy)
+    assert strategy.kwargs["use_orig_params"] is True  # frozen vision encoder next to trainable layers
+
+    GemmaDecoderLayer = type("GemmaDecoderLayer", (nn.Module,), {})  # noqa: N806
+    SiglipEncoderLayer = type("SiglipEncoderLayer", (nn.Module,), {})  # noqa: N806
+    assert is_transformer_block(GemmaDecoderLayer()) and is_transformer_block(SiglipEncoderLayer())
+    assert not is_transformer_block(nn.Linear(2, 2))

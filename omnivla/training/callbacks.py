@@ -11,10 +11,13 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 
-def export_policy(module, folder: Path) -> Path:
-    """config.json + model.safetensors + pre/post-processor files (with normalisation stats)."""
+def export_policy(module, folder: Path, state_dict: dict | None = None) -> Path:
+    """config.json + model.safetensors + pre/post-processor files (with normalisation stats).
+
+    ``state_dict``: the policy's full weights when they are sharded (FSDP) and were gathered by the caller.
+    """
     folder.mkdir(parents=True, exist_ok=True)
-    module.policy.save_pretrained(folder)
+    module.policy.save_pretrained(folder, state_dict=state_dict)
     module.preprocessor.save_pretrained(folder)
     module.postprocessor.save_pretrained(folder)
     return folder
@@ -27,15 +30,20 @@ class ExportPolicy(L.Callback):
         self.folder = Path(folder)
 
     def _export(self, trainer: L.Trainer, module) -> None:
+        state = None
+        if trainer.world_size > 1:  # a collective: under FSDP every rank holds only a shard
+            full = trainer.strategy.lightning_module_state_dict()
+            state = {k.removeprefix("policy."): v for k, v in full.items() if k.startswith("policy.")}
         if trainer.is_global_zero:
-            export_policy(module, self.folder)
+            export_policy(module, self.folder, state_dict=state)
             log.info("lerobot policy saved to %s (step %d)", self.folder, trainer.global_step)
 
     def on_train_end(self, trainer, module) -> None:
         self._export(trainer, module)
 
     def on_exception(self, trainer, module, exception) -> None:
-        if isinstance(exception, KeyboardInterrupt):
+        # Ctrl-C in a single process; with several ranks a collective could hang: last.ckpt is there.
+        if isinstance(exception, KeyboardInterrupt) and trainer.world_size == 1:
             self._export(trainer, module)
 
 

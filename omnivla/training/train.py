@@ -69,6 +69,16 @@ def policy_device(trainer_cfg: DictConfig) -> str:
     return "cpu"
 
 
+def trainer_kwargs(trainer_cfg: DictConfig) -> dict[str, Any]:
+    """Lightning Trainer arguments; a ``strategy`` given as ``{_target_: ...}`` is instantiated."""
+    kwargs = OmegaConf.to_container(trainer_cfg, resolve=True)
+    if isinstance(kwargs.get("strategy"), dict):
+        from hydra.utils import instantiate
+
+        kwargs["strategy"] = instantiate(kwargs["strategy"])
+    return kwargs
+
+
 def make_loggers(cfg: DictConfig, out_dir: Path) -> list:
     loggers: list = []
     if cfg.logger.get("csv", True):
@@ -142,7 +152,7 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         save_top_k=-1 if cfg.train.get("keep_all_checkpoints") else 1,
     )
     trainer = L.Trainer(
-        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        **trainer_kwargs(cfg.trainer),
         max_steps=cfg.train.max_steps,
         gradient_clip_val=module.policy.config.optimizer_grad_clip_norm,
         val_check_interval=cfg.train.get("val_check_interval"),
