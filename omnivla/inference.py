@@ -34,6 +34,7 @@ class OmniVLAPolicy:
         postprocessor,
         pipeline: SensorPipeline,
         missing_sensor: MissingSensor = "error",
+        bf16: bool = True,
     ) -> None:
         if missing_sensor not in ("error", "blank"):
             raise ValueError(f"missing_sensor must be 'error' or 'blank', got '{missing_sensor}'")
@@ -42,6 +43,7 @@ class OmniVLAPolicy:
         self.postprocessor = postprocessor
         self.pipeline = pipeline
         self.missing_sensor = missing_sensor
+        self.bf16 = bf16
         self.camera_keys = [k for k in policy.config.image_features if k not in pipeline.sensor_image_keys]
         #: what the last observation needed, e.g. {"blank_sensors": ["mmwave"]}; streams of sensors the
         #: checkpoint does not use are ignored
@@ -117,17 +119,26 @@ class OmniVLAPolicy:
         batch["observation.state"] = state[None]
         return batch
 
+    def _autocast(self):
+        """bf16 autocast on GPU (the paper's inference setting); a no-op on CPU."""
+        cuda = next(self.policy.parameters()).is_cuda
+        return torch.autocast("cuda", dtype=torch.bfloat16, enabled=cuda and self.bf16)
+
     @torch.no_grad()
     def predict_action_chunk(self, observation: Mapping[str, Any]) -> np.ndarray:
         """(chunk, action_dim) unnormalised actions for this observation."""
-        actions = self.policy.predict_action_chunk(self.preprocessor(self._batch(observation)))
-        return self.postprocessor(actions)[0].cpu().numpy()
+        batch = self.preprocessor(self._batch(observation))
+        with self._autocast():
+            actions = self.policy.predict_action_chunk(batch)
+        return self.postprocessor(actions.float())[0].cpu().numpy()
 
     @torch.no_grad()
     def select_action(self, observation: Mapping[str, Any]) -> np.ndarray:
         """The next (action_dim,) action; a new chunk is predicted when the queue is empty."""
-        action = self.policy.select_action(self.preprocessor(self._batch(observation)))
-        return self.postprocessor(action)[0].cpu().numpy()
+        batch = self.preprocessor(self._batch(observation))
+        with self._autocast():
+            action = self.policy.select_action(batch)
+        return self.postprocessor(action.float())[0].cpu().numpy()
 
 
 def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:
