@@ -1,5 +1,7 @@
 """The synthetic dataset is a real LeRobotDataset, and the fast reader matches lerobot's own items."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -67,3 +69,30 @@ def test_stored_frames_round_trip_the_simulator_exactly(dataset):
         np.testing.assert_array_equal(
             got["observation.object_labels"].numpy(), want["observation.object_labels"]
         )
+
+
+def test_concurrent_first_use_generates_once(tmp_path):
+    """Two processes (e.g. two DDP ranks) asking for a new dataset at once get one complete dataset."""
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    script = (
+        "import sys; sys.path.insert(0, sys.argv[2]);"
+        "from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset;"
+        "print(ensure_synthetic_dataset(SyntheticSpec(tasks=('thermal',), episodes_per_task=1,"
+        " episode_length=4), sys.argv[1])[1])"
+    )
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", script, str(tmp_path), str(ROOT)], stdout=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
+    roots = {p.communicate(timeout=300)[0].strip() for p in procs}
+    assert all(p.returncode == 0 for p in procs)
+    (root,) = roots
+    frames = ChunkedFrames(LeRobotDataset("x/y", root=root), CHUNK)
+    assert len(frames) == 4
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [Path(root).name]

@@ -7,6 +7,7 @@ generation leaves nothing that a later run would read.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import logging
@@ -99,10 +100,14 @@ def ensure_synthetic_dataset(spec: SyntheticSpec, data_dir: str | Path) -> tuple
     root = Path(data_dir).expanduser().resolve() / f"synthetic_tabletop_{tag}"
     if (root / "meta" / "info.json").exists():
         return repo_id, root
-    tmp = root.with_name(root.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.parent.mkdir(parents=True, exist_ok=True)
-    log.info("generating the synthetic tabletop dataset into %s", root)
-    generate(spec, tmp, repo_id)
-    tmp.rename(root)
+    root.parent.mkdir(parents=True, exist_ok=True)
+    # One writer at a time: DDP ranks and parallel jobs all start here; the others wait, then reuse it.
+    with open(root.with_name(root.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (root / "meta" / "info.json").exists():
+            tmp = root.with_name(root.name + ".partial")
+            shutil.rmtree(tmp, ignore_errors=True)
+            log.info("generating the synthetic tabletop dataset into %s", root)
+            generate(spec, tmp, repo_id)
+            tmp.rename(root)
     return repo_id, root
