@@ -93,10 +93,17 @@ class OmniVLADataModule(L.LightningDataModule):
         if self._meta is None:
             from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-            self._meta = LeRobotDatasetMetadata(
+            from omnivla.data.precompute import PolicyMetadata, precomputed_matches
+
+            meta = LeRobotDatasetMetadata(
                 self.source.repo_id, root=self.source.root, revision=self.source.revision
             )
-            check_streams(self._meta.features, self.pipeline, self.source.repo_id)
+            check_streams(meta.features, self.pipeline, self.source.repo_id)
+            # images precomputed for exactly these settings are read, not recomputed (stale ones are ignored)
+            self.pipeline.use_precomputed = precomputed_matches(meta.root, self.pipeline)
+            if self.pipeline.mode == "masked" and not self.pipeline.use_precomputed:
+                self.pipeline.segmenter.preflight()  # an unreachable segmentation model fails now
+            self._meta = PolicyMetadata(meta)
         return self._meta
 
     def split_episodes(self) -> tuple[list[int], list[int]]:

@@ -1,24 +1,34 @@
 """The sensor pipeline as one object: raw sensor frames + RGB -> the images the policy sees.
 
-Training (on the fly from a dataset), precompute and live inference all call :meth:`SensorPipeline.images`,
-so the pixels a policy was trained on are the pixels it acts on.
+Training (on the fly from a dataset, or reading images precomputed by :mod:`omnivla.data.precompute`),
+precompute and live inference all call :meth:`SensorPipeline.render`, so the pixels a policy was trained on
+are the pixels it acts on.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 
+from omnivla.perception.fallback import EmptyMaskPolicy
 from omnivla.perception.representation import MODES, compose
-from omnivla.perception.segmenter import Prompter, Segmenter
+from omnivla.perception.segmenter import ALIGNED_KEY, SENSOR_NAME_KEY, Prompter, Segmenter, check_mask
 from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS
 from omnivla.sensors.base import SensorPlugin
 
 IMAGE_KEY_PREFIX = "observation.images."
+#: dataset keys of images written by precompute: ``observation.precomputed.<sensor>.<raw|masked>``
+PRECOMPUTED_PREFIX = "observation.precomputed."
+
+
+def precomputed_key(sensor: str, mode: str) -> str:
+    return f"{PRECOMPUTED_PREFIX}{sensor}.{mode}"
 
 
 def build_plugin(registry, option: Mapping[str, Any], where: str):
@@ -30,6 +40,17 @@ def build_plugin(registry, option: Mapping[str, Any], where: str):
 
 
 @dataclass
+class Rendered:
+    """Everything one frame produces: calibrated maps, sensor images, masks and the policy's images."""
+
+    aligned: dict[str, np.ndarray]
+    raw: dict[str, np.ndarray]
+    masks: dict[str, np.ndarray]
+    masked: dict[str, np.ndarray]
+    phrases: dict[str, list[str]]
+
+
+@dataclass
 class SensorPipeline:
     sensors: dict[str, SensorPlugin]
     mode: str
@@ -37,16 +58,30 @@ class SensorPipeline:
     prompter: Prompter
     alpha: float | dict[str, float]
     rgb_key: str
+    empty_mask: str = "rgb"
+    #: the resolved config the pipeline was built from (keys precomputed images); None: derived from objects
+    spec: dict | None = None
+    #: read ``observation.precomputed.*`` images from samples (set by the data module when they match)
+    use_precomputed: bool = False
+    fallback: EmptyMaskPolicy = field(init=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"representation.mode must be one of {MODES}, got '{self.mode}'")
+        self.fallback = EmptyMaskPolicy(self.empty_mask)
 
     @classmethod
     def from_config(cls, sensor_cfg, representation_cfg, segmenter_cfg, prompter_cfg, rgb_key: str):
         sensors = {
             name: build_plugin(SENSORS, option, f"sensor.{name}")
             for name, option in (sensor_cfg or {}).items()
+        }
+        spec = {
+            "sensor": _plain(sensor_cfg),
+            "alpha": _plain(representation_cfg.get("alpha", 1.0)),
+            "empty_mask": representation_cfg.get("empty_mask", "rgb"),
+            "segmenter": _plain(segmenter_cfg),
+            "prompter": _plain(prompter_cfg),
         }
         return cls(
             sensors=sensors,
@@ -55,6 +90,8 @@ class SensorPipeline:
             prompter=build_plugin(PROMPTERS, prompter_cfg, "prompter"),
             alpha=representation_cfg.get("alpha", 1.0),
             rgb_key=rgb_key,
+            empty_mask=representation_cfg.get("empty_mask", "rgb"),
+            spec=spec,
         )
 
     @property
@@ -66,37 +103,96 @@ class SensorPipeline:
     def raw_keys(self) -> dict[str, str]:
         return {name: s.raw_key for name, s in self.sensors.items()}
 
+    def fingerprint(self) -> str:
+        """Hash of every setting that changes the pixels (calibration, colormap range, alpha, segmenter and
+        prompter settings with their phrases, empty-mask policy); precomputed images are keyed by it."""
+        spec = self.spec or {
+            "sensor": {n: _public(s) for n, s in self.sensors.items()},
+            "alpha": self.alpha,
+            "empty_mask": self.empty_mask,
+        }
+        spec = spec | {"segmenter": self.segmenter.fingerprint(), "prompter": self.prompter.fingerprint()}
+        blob = json.dumps(spec, sort_keys=True, default=_json_default)
+        return hashlib.sha1(blob.encode()).hexdigest()[:12]
+
+    def reset(self) -> None:
+        """Episode boundary: segmenters that track masks between detections start over."""
+        self.segmenter.reset()
+
+    def render_batch(
+        self,
+        rgbs: Sequence[np.ndarray],
+        raws: Sequence[Mapping[str, np.ndarray]],
+        tasks: Sequence[str],
+        observations: Sequence[Mapping | None] | None = None,
+        masks: bool = True,
+    ) -> list[Rendered]:
+        """Frames of one episode in order; the segmenter sees all frames of a sensor in one batch."""
+        observations = list(observations or [None] * len(rgbs))
+        out = []
+        for rgb, raw in zip(rgbs, raws, strict=True):
+            hw = rgb.shape[:2]
+            aligned = {n: s.calibrate(s.preprocess(raw[n]), hw) for n, s in self.sensors.items()}
+            images = {n: s.colormap(aligned[n]) for n, s in self.sensors.items()}
+            out.append(Rendered(aligned, images, {}, {}, {}))
+        if not masks:
+            return out
+        for name in self.sensors:
+            phrases = [self.prompter.phrases(t, rgb, name) for t, rgb in zip(tasks, rgbs, strict=True)]
+            views = [
+                {**(o or {}), SENSOR_NAME_KEY: name, ALIGNED_KEY: r.aligned[name]}
+                for o, r in zip(observations, out, strict=True)
+            ]
+            found = self.segmenter.segment_batch(list(rgbs), phrases, views)
+            for rgb, r, p, m in zip(rgbs, out, phrases, found, strict=True):
+                m = check_mask(m, rgb.shape[:2], self.segmenter.registry_name)
+                r.masks[name] = self.fallback.apply(name, m, p)
+                r.phrases[name] = p
+        for rgb, r in zip(rgbs, out, strict=True):
+            r.masked = compose("masked", rgb, r.raw, r.masks, self.alpha)
+        return out
+
+    def render(
+        self, rgb: np.ndarray, raw: Mapping[str, np.ndarray], task: str, observation: Mapping | None = None
+    ) -> Rendered:
+        return self.render_batch([rgb], [raw], [task], [observation], masks=self.mode == "masked")[0]
+
     def images(
         self, rgb: np.ndarray, raw: Mapping[str, np.ndarray], task: str, observation: Mapping | None = None
     ) -> dict[str, np.ndarray]:
         """uint8 (H, W, 3) image per sensor for this representation (empty for ``rgb``)."""
         if self.mode == "rgb":
             return {}
-        hw = rgb.shape[:2]
-        sensor_images = {name: s.image(raw[name], hw) for name, s in self.sensors.items()}
-        masks = {}
-        if self.mode == "masked":
-            for name in self.sensors:
-                phrases = self.prompter.phrases(task, rgb, name)
-                masks[name] = self.segmenter.segment(rgb, phrases, observation)
-        return compose(self.mode, rgb, sensor_images, masks, self.alpha)
+        r = self.render(rgb, raw, task, observation)
+        return r.masked if self.mode == "masked" else compose("raw", rgb, r.raw, {}, self.alpha)
 
     def transform_sample(self, sample: dict[str, Any]) -> dict[str, Any]:
         """A LeRobotDataset sample (torch, images float CHW in [0, 1]) -> the same with sensor images.
 
-        Raw sensor streams and label maps are dropped: the policy sees images, state and language only.
+        With ``use_precomputed``, images precomputed for this representation
+        (``observation.precomputed.<sensor>.<mode>``) are used as they are; otherwise they are computed
+        here. Raw sensor streams, label maps and precomputed streams are dropped: the policy sees images,
+        state and language only.
         """
+        wanted = {name: precomputed_key(name, self.mode) for name in self.sensors}
+        out = {
+            k: v
+            for k, v in sample.items()
+            if not k.startswith(("observation.sensors.", "observation.object", PRECOMPUTED_PREFIX))
+        }
+        if self.mode == "rgb":
+            return out
+        if self.use_precomputed and all(key in sample for key in wanted.values()):
+            for name, key in wanted.items():
+                image = sample[key]
+                out[IMAGE_KEY_PREFIX + name] = image[-1] if image.ndim == 4 else image
+            return out
         rgb = _to_uint8_hwc(sample[self.rgb_key])
         raw = {name: s.from_storage(np.asarray(sample[s.raw_key])) for name, s in self.sensors.items()}
         observation = {
             k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor | np.ndarray)
         }
         images = self.images(rgb, raw, sample.get("task", ""), observation)
-        out = {
-            k: v
-            for k, v in sample.items()
-            if not k.startswith(("observation.sensors.", "observation.object"))
-        }
         for name, image in images.items():
             out[IMAGE_KEY_PREFIX + name] = torch.from_numpy(image).permute(2, 0, 1).float().div_(255.0)
         return out
@@ -107,3 +203,31 @@ def _to_uint8_hwc(image: torch.Tensor) -> np.ndarray:
     if image.ndim == 4:  # (T, C, H, W) with a single observation step
         image = image[-1]
     return (image.permute(1, 2, 0).clamp(0, 1) * 255.0).round().to(torch.uint8).numpy()
+
+
+def _plain(cfg: Any) -> Any:
+    """An OmegaConf node or mapping -> plain Python containers (for hashing)."""
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+
+        if isinstance(cfg, DictConfig | ListConfig):
+            return OmegaConf.to_container(cfg, resolve=True)
+    except ImportError:  # pragma: no cover
+        pass
+    if isinstance(cfg, Mapping):
+        return {str(k): _plain(v) for k, v in cfg.items()}
+    return cfg
+
+
+def _public(obj: Any) -> dict[str, Any]:
+    return {"class": type(obj).__qualname__} | {k: v for k, v in vars(obj).items() if not k.startswith("_")}
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return hashlib.sha1(np.ascontiguousarray(value).tobytes()).hexdigest() + str(value.shape)
+    if isinstance(value, np.generic):
+        return value.item()
+    if hasattr(value, "__dict__"):
+        return _public(value)
+    return repr(value)

@@ -14,3 +14,6 @@ class StaticPrompter(Prompter):
 
     def phrases(self, task, rgb, sensor) -> list[str]:
         return self._phrases.get(sensor, self._default)
+
+    def fingerprint(self) -> dict:
+        return {"plugin": "static", "phrases": self._phrases, "default": self._default}

@@ -1,0 +1,416 @@
+"""Precompute sensor images once: LeRobotDataset with raw sensor streams -> the same dataset plus
+``observation.precomputed.<sensor>.raw`` and ``.masked`` image (or video) features, so training on real data
+never runs SAM.
+
+``python -m omnivla.data.precompute data=lerobot data.repo_id=user/set data.root=DIR segmenter=grounded_sam2
+prompter=openai [--out DIR] [--images] [--batch-size 8] [--episodes 0,1,2]``: the overrides are those of
+``train.py`` (conf/train.yaml's groups), so the images are exactly those training would compute.
+
+Safety: the output folder is keyed by :meth:`SensorPipeline.fingerprint` (every setting that changes the
+pixels), so a stale cache is never used. Each episode is written aside into ``<out>.parts/<ep>.partial`` and
+renamed when complete; an interrupted run resumes with the episodes not yet done. The parts are merged into
+``<out>.partial``, which becomes ``<out>`` only at the very end: readers never see a half-written dataset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import json
+import logging
+import shutil
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from omnivla.perception.pipeline import PRECOMPUTED_PREFIX, SensorPipeline, precomputed_key
+from omnivla.perception.segmenter import Prompter
+
+log = logging.getLogger(__name__)
+
+MANIFEST = "omnivla_precompute.json"
+#: columns lerobot writes itself (never copied from the source frame)
+AUTO_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+REPRESENTATIONS = ("raw", "masked")
+
+
+class PrecomputeError(RuntimeError):
+    """Precompute could not finish; the partial output is left aside (never published) for a rerun."""
+
+
+@dataclass
+class PrecomputeResult:
+    root: Path
+    repo_id: str
+    fingerprint: str
+    frames: int
+    seconds: float
+    resumed_episodes: int
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else float("inf")
+
+
+class EpisodePhrases(Prompter):
+    """Asks the wrapped prompter once per sensor per episode (at its first frame) and records the answer:
+    a VLM is called a few times per episode, not per frame."""
+
+    def __init__(self, inner: Prompter) -> None:
+        self.inner = inner
+        self.used: dict[str, list[str]] = {}
+        self.registry_name = getattr(inner, "registry_name", "prompter")
+
+    def reset(self) -> None:
+        self.used = {}
+
+    def phrases(self, task, rgb, sensor) -> list[str]:
+        if sensor not in self.used:
+            self.used[sensor] = list(self.inner.phrases(task, rgb, sensor))
+        return self.used[sensor]
+
+    def fingerprint(self) -> dict:
+        return self.inner.fingerprint()
+
+
+# ---- reading -----------------------------------------------------------------------------------------
+def read_manifest(root: str | Path) -> dict | None:
+    path = Path(root) / "meta" / MANIFEST
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PrecomputeError(
+            f"{path} is not valid JSON ({exc.msg}); delete the folder and precompute again"
+        ) from None
+
+
+def precomputed_matches(root: str | Path | None, pipeline: SensorPipeline) -> bool:
+    """True when ``root`` holds images precomputed with exactly this pipeline's settings."""
+    if root is None:
+        return False
+    manifest = read_manifest(root)
+    if manifest is None:
+        return False
+    if manifest.get("fingerprint") != pipeline.fingerprint():
+        log.warning(
+            "dataset %s has precomputed images for other settings (fingerprint %s, this run %s): "
+            "they are not used; images are computed on the fly. Precompute again for these settings.",
+            root,
+            manifest.get("fingerprint"),
+            pipeline.fingerprint(),
+        )
+        return False
+    log.info("dataset %s: reading images precomputed for these settings (%s)", root, manifest["fingerprint"])
+    return True
+
+
+class PolicyMetadata:
+    """LeRobotDatasetMetadata as the policy sees it: precomputed streams hidden from ``features``,
+    ``camera_keys`` and ``stats`` (they replace computed sensor images, they are not extra cameras)."""
+
+    def __init__(self, meta) -> None:
+        self._meta = meta
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._meta, name)
+
+    @property
+    def features(self) -> dict:
+        return {k: v for k, v in self._meta.features.items() if not k.startswith(PRECOMPUTED_PREFIX)}
+
+    @property
+    def camera_keys(self) -> list[str]:
+        return [k for k in self._meta.camera_keys if not k.startswith(PRECOMPUTED_PREFIX)]
+
+    @property
+    def stats(self) -> dict:
+        stats = self._meta.stats or {}
+        return {k: v for k, v in stats.items() if not k.startswith(PRECOMPUTED_PREFIX)}
+
+
+def frames_of_episode(dataset, episode: int) -> Iterator[dict[str, Any]]:
+    """The episode's frames as NumPy (cameras uint8 HWC), read fast from Arrow for image datasets and
+    through lerobot's decoder for video datasets."""
+    meta = dataset.meta
+    start = int(meta.episodes[episode]["dataset_from_index"])
+    end = int(meta.episodes[episode]["dataset_to_index"])
+    rows = dataset.hf_dataset.with_format("numpy") if not meta.video_keys else None
+    index = np.asarray(dataset.hf_dataset.data.column("index").to_numpy())
+    position = {int(a): r for r, a in enumerate(index)}
+    for abs_idx in range(start, end):
+        r = position[abs_idx]
+        if rows is not None:
+            item = {k: np.array(v) for k, v in rows[r].items()}
+            item["task"] = meta.tasks.iloc[int(item["task_index"])].name
+        else:
+            item = {k: (v.numpy() if isinstance(v, torch.Tensor) else v) for k, v in dataset[r].items()}
+            for key in meta.camera_keys:
+                item[key] = np.clip(np.rint(item[key].transpose(1, 2, 0) * 255.0), 0, 255).astype(np.uint8)
+        yield item
+
+
+def output_features(source_features: dict, sensors: Sequence[str], hw: tuple[int, int], videos: bool) -> dict:
+    features = {k: dict(v) for k, v in source_features.items() if k not in AUTO_COLUMNS}
+    for name in sensors:
+        for rep in REPRESENTATIONS:
+            features[precomputed_key(name, rep)] = {
+                "dtype": "video" if videos else "image",
+                "shape": (hw[0], hw[1], 3),
+                "names": ["height", "width", "channels"],
+            }
+    return features
+
+
+# ---- writing -----------------------------------------------------------------------------------------
+def _source_frame(item: dict, features: dict) -> dict:
+    out = {}
+    for key, ft in features.items():
+        if key.startswith(PRECOMPUTED_PREFIX):
+            continue
+        value = item[key]
+        out[key] = value if ft["dtype"] in ("image", "video") else np.asarray(value).astype(ft["dtype"])
+    return out
+
+
+def compute_episode(
+    dataset,
+    episode: int,
+    pipeline: SensorPipeline,
+    prompter: EpisodePhrases,
+    part: Path,
+    batch_size: int,
+    bar: tqdm | None = None,
+) -> None:
+    """One episode's sensor images -> ``part`` (.npz, written aside then renamed: never half-visible)."""
+    pipeline.reset()
+    prompter.reset()
+    images: dict[str, list[np.ndarray]] = {}
+    n = 0
+    batch: list[dict] = []
+    for frame in frames_of_episode(dataset, episode):
+        batch.append(frame)
+        if len(batch) == batch_size:
+            n += _render_into(pipeline, batch, images)
+            batch = []
+            if bar is not None:
+                bar.update(batch_size)
+    if batch:
+        n += _render_into(pipeline, batch, images)
+        if bar is not None:
+            bar.update(len(batch))
+    arrays = {key: np.stack(v) for key, v in images.items()}
+    arrays["phrases.json"] = np.frombuffer(json.dumps(prompter.used).encode(), dtype=np.uint8)
+    tmp = part.with_suffix(".partial")
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # never leave half an episode behind (a rerun would also skip it)
+        raise
+    tmp.replace(part)
+
+
+def _render_into(pipeline: SensorPipeline, frames: list[dict], images: dict[str, list[np.ndarray]]) -> int:
+    rgbs = [f[pipeline.rgb_key] for f in frames]
+    raws = [{n: s.from_storage(f[s.raw_key]) for n, s in pipeline.sensors.items()} for f in frames]
+    for r in pipeline.render_batch(rgbs, raws, [f["task"] for f in frames], frames):
+        for name in pipeline.sensors:
+            images.setdefault(precomputed_key(name, "raw"), []).append(r.raw[name])
+            images.setdefault(precomputed_key(name, "masked"), []).append(r.masked[name])
+    return len(frames)
+
+
+def load_part(part: Path) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
+    with np.load(part) as data:
+        arrays = {k: data[k] for k in data.files if k != "phrases.json"}
+        phrases = json.loads(data["phrases.json"].tobytes().decode())
+    return arrays, phrases
+
+
+def assemble(dataset, features: dict, parts: dict[int, Path], root: Path, repo_id: str, videos: bool) -> list:
+    """Source frames + precomputed images -> one LeRobotDataset at ``root``; phrases per episode."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=dataset.meta.fps,
+        features=features,
+        root=root,
+        robot_type=dataset.meta.robot_type,
+        use_videos=videos,
+    )
+    records = []
+    for ep, part in tqdm(parts.items(), desc="write dataset", unit="ep"):
+        arrays, phrases = load_part(part)
+        for i, frame in enumerate(frames_of_episode(dataset, ep)):
+            out.add_frame(
+                _source_frame(frame, features)
+                | {k: v[i] for k, v in arrays.items()}
+                | {"task": frame["task"]}
+            )
+        out.save_episode()
+        records.append({"source_episode": ep, "phrases": phrases})
+    out.finalize()
+    return records
+
+
+def default_output(source_root: Path, fingerprint: str) -> Path:
+    return source_root.with_name(f"{source_root.name}_omnivla_{fingerprint}")
+
+
+def precompute(
+    source_repo_id: str,
+    source_root: str | Path | None,
+    pipeline: SensorPipeline,
+    out_root: str | Path | None = None,
+    videos: bool = True,
+    batch_size: int = 8,
+    episodes: Sequence[int] | None = None,
+    progress: bool = True,
+) -> PrecomputeResult:
+    """Write (or reuse) the precomputed dataset of ``source`` for ``pipeline``; resumes interrupted runs."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    fingerprint = pipeline.fingerprint()
+    dataset = LeRobotDataset(source_repo_id, root=source_root)
+    src_root = Path(dataset.root)
+    out = Path(out_root) if out_root else default_output(src_root, fingerprint)
+    repo_id = f"{source_repo_id}_omnivla_{fingerprint}"
+    manifest = read_manifest(out) if (out / "meta" / "info.json").exists() else None
+    if manifest is not None:
+        if manifest.get("fingerprint") != fingerprint:
+            raise PrecomputeError(
+                f"{out} holds images precomputed with other settings "
+                f"(fingerprint {manifest.get('fingerprint')}, now {fingerprint}); "
+                "choose another --out or delete it"
+            )
+        log.info("precomputed dataset %s is complete; reusing it", out)
+        return PrecomputeResult(out, repo_id, fingerprint, 0, 0.0, 0)
+    missing = [k for k in [pipeline.rgb_key, *pipeline.raw_keys.values()] if k not in dataset.meta.features]
+    if missing:
+        raise PrecomputeError(
+            f"dataset '{source_repo_id}' has no stream {', '.join(map(repr, missing))}; "
+            f"its streams: {', '.join(sorted(dataset.meta.features))}"
+        )
+    pipeline.segmenter.preflight()  # an unreachable model fails now, not after the first episode
+    hw = tuple(dataset.meta.features[pipeline.rgb_key]["shape"][:2])
+    features = output_features(dataset.meta.features, list(pipeline.sensors), hw, videos)
+    episodes = list(range(dataset.meta.total_episodes)) if episodes is None else sorted(set(episodes))
+    parts_dir = out.with_name(out.name + ".parts")
+    parts_dir.mkdir(parents=True, exist_ok=True)
+    (parts_dir / "fingerprint").write_text(fingerprint)
+    parts = {ep: parts_dir / f"episode_{ep:06d}.npz" for ep in episodes}
+    for stale in parts_dir.glob("*.partial"):  # an interrupted episode: never read, redone
+        stale.unlink()
+    done = [ep for ep, p in parts.items() if p.exists()]
+    todo = [ep for ep in episodes if ep not in done]
+    if done:
+        log.info("resuming: %d of %d episodes already precomputed in %s", len(done), len(episodes), parts_dir)
+    n_frames = sum(
+        int(dataset.meta.episodes[ep]["dataset_to_index"])
+        - int(dataset.meta.episodes[ep]["dataset_from_index"])
+        for ep in todo
+    )
+    original = pipeline.prompter
+    prompter = EpisodePhrases(original)
+    pipeline.prompter = prompter
+    t0 = time.perf_counter()
+    tmp = out.with_name(out.name + ".partial")
+    try:
+        with tqdm(total=n_frames, desc="precompute", unit="frame", disable=not progress) as bar:
+            for ep in todo:
+                compute_episode(dataset, ep, pipeline, prompter, parts[ep], batch_size, bar)
+        seconds = time.perf_counter() - t0
+        shutil.rmtree(tmp, ignore_errors=True)
+        records = assemble(dataset, features, parts, tmp, repo_id, videos)
+        (tmp / "meta" / MANIFEST).write_text(
+            json.dumps(
+                {
+                    "fingerprint": fingerprint,
+                    "source": {"repo_id": source_repo_id, "root": str(src_root)},
+                    "settings": pipeline.spec,
+                    "keys": {
+                        n: {r: precomputed_key(n, r) for r in REPRESENTATIONS} for n in pipeline.sensors
+                    },
+                    "episodes": {str(new): r for new, r in enumerate(records)},
+                    "empty_mask_fallbacks": dict(pipeline.fallback.counts),
+                },
+                indent=1,
+                default=str,
+            )
+        )
+        tmp.rename(out)
+        shutil.rmtree(parts_dir, ignore_errors=True)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            raise PrecomputeError(
+                f"disk full while precomputing into {out}: nothing was published; free space and rerun the "
+                f"same command, it resumes with the episodes not yet in {parts_dir}"
+            ) from exc
+        raise
+    finally:
+        pipeline.prompter = original
+    frames = n_frames
+    log.info(
+        "precomputed %d frames in %.1fs (%.1f frames/s) into %s",
+        frames,
+        seconds,
+        frames / max(seconds, 1e-9),
+        out,
+    )
+    return PrecomputeResult(out, repo_id, fingerprint, frames, seconds, len(done))
+
+
+# ---- command line ------------------------------------------------------------------------------------
+def compose_train_config(overrides: Sequence[str]):
+    """conf/train.yaml with these overrides: the same groups and options as ``python train.py``."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    conf = Path(__file__).resolve().parents[2] / "conf"
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        return compose("train", overrides=list(overrides))
+
+
+def main(argv: Sequence[str] | None = None) -> PrecomputeResult:
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], prog="python -m omnivla.data.precompute"
+    )
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: next to the source)")
+    parser.add_argument("--images", action="store_true", help="store PNG image features instead of videos")
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--episodes", type=str, default=None, help="comma-separated source episodes")
+    args, overrides = parser.parse_known_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from omnivla.training.train import resolve_source
+
+    cfg = compose_train_config(overrides)
+    pipeline = SensorPipeline.from_config(
+        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
+    )
+    source = resolve_source(cfg.data)
+    episodes = [int(e) for e in args.episodes.split(",")] if args.episodes else None
+    result = precompute(
+        source.repo_id, source.root, pipeline, args.out, not args.images, args.batch_size, episodes
+    )
+    print(f"precomputed {result.frames} frames in {result.seconds:.1f}s: {result.frames_per_s:.1f} frames/s")
+    print(
+        f"dataset: {result.root} (repo_id {result.repo_id}); train with data=lerobot data.root={result.root} "
+        f"data.repo_id={result.repo_id} and the same sensor/segmenter/prompter/representation overrides"
+    )
+    return result
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,97 @@
+"""``python -m omnivla.preview [--frames N] [--out DIR] <train.py overrides>``: PNG contact sheets, one per
+sensor, of N frames of the configured dataset: RGB | calibrated sensor map | mask | sensor-masked image, one
+row per frame (labelled with episode, frame and phrases), so a person sees at a glance whether calibration
+and masks are right. The images come from the same :class:`SensorPipeline` training uses."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from omnivla.perception.pipeline import SensorPipeline
+from omnivla.perception.preview import _TITLE_H, contact_sheet, write_png
+
+SCALE = 3
+GAP = 4
+
+
+def pick_frames(total: int, n: int) -> list[int]:
+    """``n`` frame indices spread evenly over the dataset (all of them when it is smaller)."""
+    if n <= 0:
+        raise ValueError(f"--frames must be >= 1, got {n}")
+    return sorted(set(np.linspace(0, total - 1, num=min(n, total)).round().astype(int).tolist()))
+
+
+def sheets(dataset, pipeline: SensorPipeline, indices: Sequence[int]) -> dict[str, np.ndarray]:
+    """One contact sheet per sensor for the given absolute frame indices of a LeRobotDataset."""
+    from omnivla.data.precompute import frames_of_episode
+
+    meta = dataset.meta
+    frames = []
+    for index in indices:
+        ep = next(
+            e
+            for e in range(meta.total_episodes)
+            if int(meta.episodes[e]["dataset_from_index"])
+            <= index
+            < int(meta.episodes[e]["dataset_to_index"])
+        )
+        offset = index - int(meta.episodes[ep]["dataset_from_index"])
+        frame = next(f for i, f in enumerate(frames_of_episode(dataset, ep)) if i == offset)
+        frames.append((ep, offset, frame))
+    rendered = []
+    for _, _, frame in frames:
+        raw = {n: s.from_storage(frame[s.raw_key]) for n, s in pipeline.sensors.items()}
+        pipeline.reset()  # frames are far apart: no tracking between them
+        rendered.append(pipeline.render_batch([frame[pipeline.rgb_key]], [raw], [frame["task"]], [frame])[0])
+    out = {}
+    for name in pipeline.sensors:
+        rows, labels = [], []
+        for (ep, offset, frame), r in zip(frames, rendered, strict=True):
+            mask = np.repeat(r.masks[name][..., None].astype(np.uint8) * 255, 3, axis=2)
+            rows.append([frame[pipeline.rgb_key], r.raw[name], mask, r.masked[name]])
+            labels.append(f"ep {ep} fr {offset}: {', '.join(r.phrases[name])}")
+        titles = ["RGB", f"{name} calibrated", "mask", f"{name} masked"]
+        sheet = contact_sheet(rows, titles, scale=SCALE)
+        tile_h = rows[0][0].shape[0] * SCALE
+        for i, label in enumerate(labels):  # row label on the RGB tile's bottom edge
+            y = _TITLE_H + i * (tile_h + GAP) + tile_h - 4
+            cv2.putText(sheet, label[:40], (3, y), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 2, cv2.LINE_AA)
+            cv2.putText(
+                sheet, label[:40], (3, y), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA
+            )
+        out[name] = sheet
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> list[Path]:
+    parser = argparse.ArgumentParser(prog="python -m omnivla.preview", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=8)
+    parser.add_argument("--out", type=Path, default=Path("preview"))
+    args, overrides = parser.parse_known_args(argv)
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from omnivla.data.precompute import compose_train_config
+    from omnivla.training.train import resolve_source
+
+    cfg = compose_train_config(overrides)
+    pipeline = SensorPipeline.from_config(
+        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
+    )
+    pipeline.segmenter.preflight()
+    source = resolve_source(cfg.data)
+    dataset = LeRobotDataset(source.repo_id, root=source.root, revision=source.revision)
+    paths = []
+    for name, sheet in sheets(dataset, pipeline, pick_frames(len(dataset), args.frames)).items():
+        paths.append(write_png(args.out / f"preview_{name}.png", sheet))
+        print(f"wrote {paths[-1]}")
+    return paths
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

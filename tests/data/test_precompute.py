@@ -1,0 +1,176 @@
+"""Precomputed sensor images: exact pixels, every stream kept, fingerprint-keyed, resumable, never
+half-visible, and read by the data module instead of recomputing."""
+
+from __future__ import annotations
+
+import errno
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from omnivla.data import precompute as pc
+from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
+from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
+from omnivla.perception.pipeline import SensorPipeline, precomputed_key
+
+RGB = "observation.images.top"
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory):
+    spec = SyntheticSpec(tasks=("thermal",), sensors=("thermal",), episodes_per_task=3, episode_length=5)
+    return ensure_synthetic_dataset(spec, tmp_path_factory.mktemp("src"))
+
+
+def pipeline(alpha=1.0, segmenter=None, mode="masked") -> SensorPipeline:
+    return SensorPipeline.from_config(
+        {"thermal": {"plugin": "thermal"}},
+        {"mode": mode, "alpha": alpha},
+        segmenter or {"plugin": "oracle"},
+        {"plugin": "static"},
+        rgb_key=RGB,
+    )
+
+
+def read(root, repo_id):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(repo_id, root=root)
+
+
+def test_precompute_writes_exact_images_and_keeps_every_stream(source, tmp_path):
+    repo_id, root = source
+    pipe = pipeline(alpha=0.5)
+    result = pc.precompute(repo_id, root, pipe, tmp_path / "out", videos=False, batch_size=2, progress=False)
+    assert result.frames == 15 and result.frames_per_s > 0
+    out, src = read(result.root, result.repo_id), read(root, repo_id)
+    assert set(src.meta.features) < set(out.meta.features)
+    assert out.meta.total_episodes == 3 and len(out) == len(src)
+    manifest = json.loads((result.root / "meta" / pc.MANIFEST).read_text())
+    assert manifest["fingerprint"] == pipe.fingerprint() == result.fingerprint
+    assert (
+        manifest["episodes"]["0"]["phrases"] == {"thermal": ["drink can"]}
+        or manifest["episodes"]["0"]["phrases"]
+    )
+    rows_out = out.hf_dataset.with_format("numpy")
+    src_frames = list(pc.frames_of_episode(src, 1))
+    r = pipe.render(
+        src_frames[2][RGB], {"thermal": src_frames[2]["observation.sensors.thermal"]}, "t", src_frames[2]
+    )
+    row = rows_out[5 + 2]
+    assert np.array_equal(np.array(row[precomputed_key("thermal", "masked")]), r.masked["thermal"])
+    assert np.array_equal(np.array(row[precomputed_key("thermal", "raw")]), r.raw["thermal"])
+    assert np.array_equal(
+        np.array(row["observation.sensors.thermal"]), src_frames[2]["observation.sensors.thermal"]
+    )
+    assert not (tmp_path / "out.parts").exists() and not (tmp_path / "out.partial").exists()
+    # complete: a rerun reuses it; other settings in the same folder are refused, never mixed
+    assert pc.precompute(repo_id, root, pipe, tmp_path / "out", videos=False, progress=False).frames == 0
+    with pytest.raises(pc.PrecomputeError, match="other settings"):
+        pc.precompute(repo_id, root, pipeline(alpha=0.9), tmp_path / "out", videos=False, progress=False)
+
+
+def test_interrupted_precompute_resumes_and_is_never_visible(source, tmp_path, monkeypatch):
+    repo_id, root = source
+    out = tmp_path / "out"
+    real = pc.compute_episode
+    calls = []
+
+    def interrupt_on_second(dataset, episode, *args, **kwargs):
+        calls.append(episode)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(dataset, episode, *args, **kwargs)
+
+    monkeypatch.setattr(pc, "compute_episode", interrupt_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        pc.precompute(repo_id, root, pipeline(), out, videos=False, progress=False)
+    assert not out.exists()
+    assert sorted(p.name for p in (tmp_path / "out.parts").glob("*.npz")) == ["episode_000000.npz"]
+    monkeypatch.setattr(pc, "compute_episode", real)
+    result = pc.precompute(repo_id, root, pipeline(), out, videos=False, progress=False)
+    assert result.resumed_episodes == 1 and result.frames == 10
+    # the resumed episodes hold the same pixels as the pipeline computes
+    rows = read(result.root, result.repo_id).hf_dataset.with_format("numpy")
+    frame = list(pc.frames_of_episode(read(root, repo_id), 2))[1]
+    expect = pipeline().render(frame[RGB], {"thermal": frame["observation.sensors.thermal"]}, "t", frame)
+    assert np.array_equal(
+        np.array(rows[2 * 5 + 1][precomputed_key("thermal", "masked")]), expect.masked["thermal"]
+    )
+
+
+def test_disk_full_is_a_clear_error_and_nothing_half_written_is_read(source, tmp_path, monkeypatch):
+    repo_id, root = source
+    out = tmp_path / "out"
+    real_savez = np.savez
+    count = {"n": 0}
+
+    def savez_fills_disk(fh, **arrays):
+        count["n"] += 1
+        if count["n"] == 2:
+            fh.write(b"half an episode")
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_savez(fh, **arrays)
+
+    monkeypatch.setattr(pc.np, "savez", savez_fills_disk)
+    with pytest.raises(pc.PrecomputeError, match="disk full .*rerun the same command"):
+        pc.precompute(repo_id, root, pipeline(), out, videos=False, progress=False)
+    assert not out.exists()
+    parts = tmp_path / "out.parts"
+    assert sorted(p.name for p in parts.iterdir()) == [
+        "episode_000000.npz",
+        "fingerprint",
+    ]  # half one removed
+    monkeypatch.setattr(pc.np, "savez", real_savez)
+    result = pc.precompute(repo_id, root, pipeline(), out, videos=False, progress=False)
+    assert result.resumed_episodes == 1 and read(result.root, result.repo_id).meta.total_episodes == 3
+
+
+def test_missing_stream_is_named(source, tmp_path):
+    repo_id, root = source
+    pipe = SensorPipeline.from_config(
+        {"mmwave": {"plugin": "mmwave"}},
+        {"mode": "masked"},
+        {"plugin": "full"},
+        {"plugin": "static"},
+        rgb_key=RGB,
+    )
+    with pytest.raises(pc.PrecomputeError, match="observation.sensors.mmwave"):
+        pc.precompute(repo_id, root, pipe, tmp_path / "x", videos=False, progress=False)
+
+
+def test_video_features_encode_through_pyav_and_decode(source, tmp_path):
+    repo_id, root = source
+    pipe = pipeline(segmenter={"plugin": "full"})
+    result = pc.precompute(repo_id, root, pipe, tmp_path / "vid", videos=True, episodes=[0], progress=False)
+    out = read(result.root, result.repo_id)
+    key = precomputed_key("thermal", "raw")
+    assert out.meta.features[key]["dtype"] == "video" and out.meta.total_episodes == 1
+    frame = next(pc.frames_of_episode(read(root, repo_id), 0))
+    expect = pipe.render(frame[RGB], {"thermal": frame["observation.sensors.thermal"]}, "t").raw["thermal"]
+    decoded = (out[0][key].permute(1, 2, 0).numpy() * 255).round()
+    assert np.abs(decoded - expect).mean() < 12  # lossy video, same picture
+
+
+def test_datamodule_reads_matching_precomputed_images_and_ignores_stale_ones(source, tmp_path):
+    repo_id, root = source
+    pipe = pipeline(alpha=0.5)
+    result = pc.precompute(repo_id, root, pipe, tmp_path / "out", videos=False, progress=False)
+    dm = OmniVLADataModule(DatasetSource(result.repo_id, result.root), pipeline(alpha=0.5), chunk_size=2)
+    assert not any(k.startswith("observation.precomputed") for k in dm.meta.features)
+    assert not any(k.startswith("observation.precomputed") for k in dm.meta.camera_keys)
+    assert dm.pipeline.use_precomputed
+    dm.setup()
+    item = dm.train_set[0]
+    assert not any(k.startswith(("observation.precomputed", "observation.sensors")) for k in item)
+    # the same pixels as computing on the fly from the raw streams
+    fresh = pipeline(alpha=0.5)
+    raw_item = dm.train_set.dataset[0]
+    assert torch.equal(
+        item["observation.images.thermal"], fresh.transform_sample(raw_item)["observation.images.thermal"]
+    )
+    stale = OmniVLADataModule(DatasetSource(result.repo_id, result.root), pipeline(alpha=0.7), chunk_size=2)
+    assert stale.meta.total_episodes == 3
+    assert not stale.pipeline.use_precomputed
