@@ -1,16 +1,19 @@
 # 6-microphone circular array (ReSpeaker-like): broadband delay-and-sum steered response power.
-# Every key besides `plugin` is a MicArray argument (plugins/sensors/acoustic.py).
+# Every key besides `plugin` is a MicArray argument (plugins/sensors/acoustic.py). These are the synthetic
+# rig's defaults; `geometry: respeaker6` (or a YAML path) loads a real array and its 64 x 32 grid.
 acoustic:
   plugin: acoustic
+  geometry: null      # respeaker6 | /path/array.yaml; or mic_positions: [[x, y], ...] in metres
   n_mics: 6
   radius_m: 0.0463
   sample_rate: 16000
   n_fft: 512
   f_min_hz: 500.0     # band of interest (a ringtone's band)
   f_max_hz: 4000.0
+  phat: false         # SRP-PHAT whitening
   n_az: 32
   n_el: 16
-  vmin: -4.0          # colormap range in dB
+  vmin: -4.0          # colormap range in dB (or dynamic_range_db + reference_db: a number or "peak")
   vmax: 6.0
   colormap: turbo
   calibration:

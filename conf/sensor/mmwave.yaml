@@ -1,19 +1,25 @@
 # FMCW mmWave radar (TDM-MIMO, 3 TX x 4 RX): range FFT, range gating, delay-and-sum beamforming (eq. 1).
-# Every key besides `plugin` is an MmWaveRadar argument (plugins/sensors/mmwave.py).
+# Every key besides `plugin` is an MmWaveRadar argument (plugins/sensors/mmwave.py). These are the synthetic
+# rig's small defaults (they keep the training data small); sensor=mmwave_iwr6843isk selects a real board.
 mmwave:
   plugin: mmwave
+  board: null         # iwr6843isk | iwr6843aop | /path/board.yaml (geometry + chirp profile; keys below override)
   n_tx: 3
   n_rx: 4
   n_chirps: 16
   n_samples: 64
+  start_freq_ghz: 60.0
+  bandwidth_ghz: 4.0  # or slope_mhz_per_us + sample_rate_msps (a real chirp profile)
   min_range_m: 0.25   # range gate: image the tabletop, not the wall behind it
   max_range_m: 1.0
-  clutter_removal: false
+  clutter_removal: false  # mean over chirps; off for the static synthetic scenes
+  combine: sum        # gated range bins: power sum | max
   n_az: 32
   n_el: 16
-  vmin: -15.0         # colormap range in dB
+  snr_db: null        # forward model: per-ADC-sample SNR; null -> absolute noise_std
+  vmin: -15.0         # colormap range in dB (or dynamic_range_db + reference_db: a number or "peak")
   vmax: 15.0
-  colormap: jet
+  colormap: jet       # inferno | turbo | jet | ironbow | ...
   calibration:
     rotation_deg: 0.0
     crop: [0.1899, 0.1376, 0.902, 0.7983]

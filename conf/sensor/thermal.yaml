@@ -2,13 +2,14 @@
 # Every key besides `plugin` is a ThermalCamera argument (plugins/sensors/thermal.py).
 thermal:
   plugin: thermal
+  camera: null        # lepton35 | mlx90640 | /path/camera.yaml (resolution, FOV, NETD, native input format)
   rows: 24
   cols: 32
   vmin: 15.0          # colormap range in °C: a colour means the same temperature in every frame
   vmax: 45.0
-  colormap: inferno
+  colormap: inferno   # or ironbow
   # The paper's one-time calibration (rotate, crop in fractions of the rotated image, resize), inline or
-  # as a path to a YAML file: calibration: /path/to/thermal_calibration.yaml
+  # as a path to a YAML file: calibration: /path/to/thermal_calibration.yaml (also: homography, projection)
   calibration:
     rotation_deg: 10.0
     crop: [0.0774, -0.0464, 0.8458, 0.9781]

@@ -126,3 +126,176 @@ def _cached(pos_k, az_k, el_k, params: tuple[float, ...], mode: str) -> np.ndarr
     out = out.astype(np.complex64)
     out.setflags(write=False)  # shared through the cache: nobody may modify it
     return out
+
+
+# --------------------------------------------------------------------------------------------------------
+# Cross-spectral-matrix (CSM) formulation, batched, NumPy or torch.
+#
+# P_d = Σ_b w_bd^T R_b conj(w_bd) with R_b,kl = Σ_snapshots x_k conj(x_l) (the (K, K) CSM of bin b). R is
+# Hermitian, so P_d is linear in K² real numbers per bin (diagonal, Re and Im of the upper triangle):
+# P = feats @ A with A real (B K², D). A is smooth in frequency and direction and has a low numerical rank
+# (≈ 60 for the 6-mic array over 113 bins and 2048 directions), so it is stored as U (Q, r) @ V (r, D) and a
+# map costs (Q + D) r multiply-adds instead of Q D, exact to float32 precision (relative tolerance 1e-7).
+
+
+def csm_features(spectra, phat: bool = False):
+    """Snapshots (..., S, B, K) complex -> CSM features (..., B K²) real; NumPy or torch in, same out.
+
+    ``phat`` whitens every element's spectrum to unit magnitude first (SRP-PHAT).
+    """
+    if _is_torch(spectra):
+        import torch
+
+        x = spectra
+        if phat:
+            x = x / torch.clamp(x.abs(), min=1e-20)
+        r = torch.einsum("...sbk,...sbl->...bkl", x, x.conj())
+        k = r.shape[-1]
+        iu = torch.triu_indices(k, k, 1, device=r.device)
+        diag = torch.diagonal(r, dim1=-2, dim2=-1).real
+        up = r[..., iu[0], iu[1]]
+        feats = torch.cat([diag, up.real, up.imag], dim=-1)
+        return feats.reshape(*feats.shape[:-2], -1)
+    x = np.asarray(spectra)
+    if phat:
+        x = x / np.maximum(np.abs(x), 1e-20)
+    xt = np.swapaxes(x, -3, -2)  # (..., B, S, K)
+    r = np.swapaxes(xt, -1, -2) @ xt.conj()  # (..., B, K, K): Σ_s x_k conj(x_l)
+    k = r.shape[-1]
+    iu = np.triu_indices(k, 1)
+    diag = np.diagonal(r, axis1=-2, axis2=-1).real
+    up = r[..., iu[0], iu[1]]
+    feats = np.concatenate([diag, up.real, up.imag], axis=-1).astype(np.float32)
+    return feats.reshape(*feats.shape[:-2], -1)
+
+
+class CsmBeamformer:
+    """Delay-and-sum power for every grid direction from CSM features: ``power(feats) = feats @ U @ V``.
+
+    Built once per (steering) and shared through :func:`csm_beamformer`; ``power`` takes NumPy (CPU) or
+    torch (any device, factors copied there once) and returns the same type, shape (..., D).
+    """
+
+    def __init__(self, steering: np.ndarray, rtol: float = 1e-7) -> None:
+        w = np.asarray(steering, dtype=np.complex128)
+        if w.ndim == 2:
+            w = w[None]
+        if w.ndim != 3:
+            raise ValueError(f"steering must be (D, K) or (B, D, K), got shape {w.shape}")
+        self.n_bins, self.n_directions, self.n_elements = w.shape
+        k = self.n_elements
+        iu = np.triu_indices(k, 1)
+        blocks = []
+        for b in range(self.n_bins):  # one bin at a time: (K², D) never more than a few MB
+            wb = w[b]
+            cross = wb[:, iu[0]] * wb[:, iu[1]].conj()  # w_k conj(w_l), (D, pairs)
+            blocks.append(
+                np.concatenate([np.abs(wb) ** 2, 2 * cross.real, -2 * cross.imag], axis=1).T  # (K², D)
+            )
+        a = np.concatenate(blocks, axis=0)  # (B K², D)
+        self.n_features = a.shape[0]
+        self.u, self.v = _low_rank(a, rtol)
+        self._torch: dict[str, tuple] = {}
+
+    @property
+    def rank(self) -> int:
+        return 0 if self.u is None else self.u.shape[1]
+
+    def flops_per_map(self) -> int:
+        """Multiply-adds x 2 of one map (the figure the bench compares with the machine's GFLOP/s)."""
+        if self.u is None:
+            return 2 * self.n_features * self.n_directions
+        return 2 * self.rank * (self.n_features + self.n_directions)
+
+    def power(self, feats):
+        if feats.shape[-1] != self.n_features:
+            raise ValueError(
+                f"CSM features must end in {self.n_features} = bins x elements² "
+                f"({self.n_bins} x {self.n_elements}²), got shape {tuple(feats.shape)}"
+            )
+        if _is_torch(feats):
+            u, v = self._torch_factors(feats.device)
+            f = feats.to(v.dtype)
+            return f @ v if u is None else (f @ u) @ v
+        f = np.asarray(feats, dtype=np.float32)
+        return f @ self.v if self.u is None else (f @ self.u) @ self.v
+
+    def _torch_factors(self, device):
+        import torch
+
+        key = str(device)
+        if key not in self._torch:
+            u = None if self.u is None else torch.as_tensor(self.u, device=device)
+            self._torch[key] = (u, torch.as_tensor(self.v, device=device))
+        return self._torch[key]
+
+
+def csm_beamformer(steering: np.ndarray) -> CsmBeamformer:
+    """The cached CsmBeamformer of a steering array (from steering_matrix / broadband_steering)."""
+    key = id(steering)
+    hit = _CSM_CACHE.get(key)
+    if hit is not None and hit[0] is steering:
+        return hit[1]
+    bf = CsmBeamformer(steering)
+    _CSM_CACHE[key] = (steering, bf)  # steering arrays live in the lru_cache, so ids are stable
+    return bf
+
+
+_CSM_CACHE: dict[int, tuple[np.ndarray, CsmBeamformer]] = {}
+
+
+def db(power, floor_db: float):
+    """10 log10(power) floored at ``floor_db``, float32; NumPy or torch."""
+    if _is_torch(power):
+        import torch
+
+        return 10.0 * torch.log10(torch.clamp(power, min=10.0 ** (floor_db / 10.0))).float()
+    return power_to_db(power, floor_db)
+
+
+def _low_rank(a: np.ndarray, rtol: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """A ≈ U V (float32) when that is cheaper; randomized range finder, verified, else A itself."""
+    q, d = a.shape
+    budget = int(0.6 * q * d / (q + d))  # rank above which the factored product is not cheaper
+    if budget < 8:
+        return None, a.astype(np.float32)
+    rng = np.random.default_rng(0)
+    sketch = min(64, budget)
+    while True:  # grow the sketch until its smallest singular value is below the tolerance
+        y = a @ rng.standard_normal((d, sketch))
+        y = a @ (a.T @ y)  # one power iteration sharpens the decay
+        basis, _ = np.linalg.qr(y)
+        uu, s, vt = np.linalg.svd(basis.T @ a, full_matrices=False)
+        if s[-1] <= rtol * s[0] or sketch >= budget:
+            break
+        sketch = min(2 * sketch, budget)
+    r = int((s > rtol * s[0]).sum())
+    if r >= budget:
+        return None, a.astype(np.float32)
+    u = (basis @ uu[:, :r]) * s[:r]
+    v = vt[:r]
+    if np.abs(u @ v - a).max() > 10 * rtol * s[0]:  # the sketch missed part of the range
+        return None, a.astype(np.float32)
+    return u.astype(np.float32), v.astype(np.float32)
+
+
+def _is_torch(x) -> bool:
+    return type(x).__module__.startswith("torch")
+
+
+def half_power_beamwidth(positions: np.ndarray, wavelength: float) -> float:
+    """Full width (degrees) of the azimuth main lobe at boresight where the power is half the peak.
+
+    Evaluated numerically on the actual array (uniform weights), so repeated or tapered virtual elements
+    are accounted for; elevation 0.
+    """
+    az = np.linspace(-90.0, 90.0, 36001)
+    p = beam_power(
+        np.ones(len(_as_positions(positions)), np.complex64),
+        steering_matrix(positions, az, [0.0], wavelength),
+    )
+    p = p / p.max()
+    centre = len(az) // 2
+    right = centre + int(np.argmax(p[centre:] < 0.5))
+    left = centre - int(np.argmax(p[centre::-1] < 0.5))
+    return float(az[right] - az[left])

@@ -19,6 +19,24 @@ A calibration file may hold one calibration, or one per sensor keyed by sensor n
 
     thermal: {rotation_deg: 10.0, crop: [0.1, 0.05, 0.9, 0.95]}
     mmwave:  {rotation_deg: 0.0,  crop: [0.2, 0.2, 0.8, 0.8]}
+
+Two more forms (omnivla.sensors.projection), told apart by their key:
+
+    homography: [[h00, h01, h02], [h10, h11, h12], [h20, h21, h22]]   # sensor (col, row) -> RGB (u, v)
+    sensor_hw: [rows, cols]          # sizes the homography was fitted for (rescaled for other sizes)
+    image_hw: [H, W]
+    interpolation: linear            # optional
+
+    projection:                      # angular maps only: each RGB pixel's ray -> the sensor's (az, el)
+      camera_matrix: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]   # RGB intrinsics (OpenCV: x right, y down)
+      image_hw: [H, W]               # size the intrinsics are for (rescaled for other sizes)
+      rotation: [[...], [...], [...]]  # R, camera -> sensor frame: X_sensor = R X_camera + t (orthonormal;
+                                     # det -1 when it flips y: DESIGN.md's sensor frame is left-handed)
+      translation: [tx, ty, tz]      # t, metres
+      plane: [nx, ny, nz, d]         # working plane (the table) in camera coordinates: n . X = d
+
+``python -m omnivla.calibrate`` fits a homography from point pairs and writes the first form. The
+homography and rotate/crop forms act on the displayed sensor image (angular maps flipped elevation-up).
 """
 
 from __future__ import annotations
@@ -131,11 +149,12 @@ class RotateCropResize:
         return out
 
 
-def load_calibration(
-    path_or_dict: str | Path | Mapping[str, Any] | RotateCropResize, sensor_name: str
-) -> RotateCropResize:
-    """A calibration from a dict, a RotateCropResize, or a YAML file (one calibration or one per sensor)."""
-    if isinstance(path_or_dict, RotateCropResize):
+def load_calibration(path_or_dict: Any, sensor_name: str) -> Any:
+    """A calibration (RotateCropResize, Homography or AngularProjection) from a dict, an instance, or a YAML
+    file (one calibration or one per sensor)."""
+    from omnivla.sensors.projection import AngularProjection, Homography
+
+    if isinstance(path_or_dict, RotateCropResize | Homography | AngularProjection):
         return path_or_dict
     if isinstance(path_or_dict, Mapping):
         return _select(_plain(path_or_dict), sensor_name, f"calibration for sensor '{sensor_name}'")
@@ -157,15 +176,33 @@ def load_calibration(
     return _select(data, sensor_name, where)
 
 
-def _select(data: Mapping[str, Any], sensor_name: str, where: str) -> RotateCropResize:
+def _select(data: Mapping[str, Any], sensor_name: str, where: str) -> Any:
     if sensor_name in data and isinstance(data[sensor_name], Mapping):
-        return RotateCropResize.from_dict(data[sensor_name], f"{where}, entry '{sensor_name}'")
-    if any(k in data for k in FIELDS):
-        return RotateCropResize.from_dict(data, where)
+        return _build(data[sensor_name], f"{where}, entry '{sensor_name}'")
+    if any(k in data for k in (*FIELDS, "homography", "projection")):
+        return _build(data, where)
     raise CalibrationError(
         f"{where}: no calibration for sensor '{sensor_name}': field 'crop' is missing "
         f"(top-level keys: {sorted(map(str, data))})"
     )
+
+
+def _build(data: Mapping[str, Any], where: str) -> Any:
+    from omnivla.sensors.projection import AngularProjection, Homography
+
+    if "homography" in data:
+        return Homography.from_dict(_plain(data), where)
+    if "projection" in data:
+        return AngularProjection.from_dict(_plain(data), where)
+    return RotateCropResize.from_dict(data, where)
+
+
+def apply_calibration(calibration: Any, sensor_map: Any, image_hw: tuple[int, int]) -> Any:
+    """A SensorMap into the RGB frame: angular projection, or the raster forms on the displayed image."""
+    if hasattr(calibration, "apply_map"):
+        return calibration.apply_map(sensor_map, image_hw)
+    values = sensor_map.values[::-1] if sensor_map.kind == "angular" else sensor_map.values
+    return calibration.apply(values, image_hw)
 
 
 def _plain(data: Any) -> Any:

@@ -1,7 +1,10 @@
 """Fixed-range colormaps: the same physical value always gets the same colour, in every frame.
 
 Per-frame normalisation would make a 20 °C can look "hot" in a cold scene; a fixed (vmin, vmax) in the
-sensor's unit keeps colours comparable across frames, episodes and the train/deploy boundary.
+sensor's unit keeps colours comparable across frames, episodes and the train/deploy boundary. dB maps may
+instead show a dynamic range below a reference level (:class:`DynamicRangeColormap`): a fixed reference
+(absolute, like vmin/vmax) or the frame's peak (then colour means "dB below the strongest return").
+Palettes: the OpenCV maps below and ``ironbow`` (the thermal-camera palette, an interpolated table).
 """
 
 from __future__ import annotations
@@ -24,11 +27,34 @@ COLORMAPS: dict[str, int] = {
 }
 
 
+#: ironbow anchor colours (position in [0, 1], RGB): black, indigo, magenta, red, orange, yellow, white
+_IRONBOW = (
+    (0.0, (0, 0, 0)),
+    (0.15, (32, 0, 140)),
+    (0.35, (145, 0, 155)),
+    (0.5, (210, 30, 90)),
+    (0.7, (245, 120, 0)),
+    (0.87, (255, 210, 40)),
+    (1.0, (255, 255, 255)),
+)
+
+
+def colormap_names() -> list[str]:
+    return sorted([*COLORMAPS, "ironbow"])
+
+
 @cache
 def colormap_lut(name: str) -> np.ndarray:
-    """256-entry RGB lookup table, uint8 (256, 3), for an OpenCV colormap name."""
+    """256-entry RGB lookup table, uint8 (256, 3), for an OpenCV colormap name or ``ironbow``."""
+    if name == "ironbow":
+        pos = np.array([p for p, _ in _IRONBOW])
+        rgb = np.array([c for _, c in _IRONBOW], dtype=np.float64)
+        t = np.linspace(0.0, 1.0, 256)
+        lut = np.stack([np.interp(t, pos, rgb[:, i]) for i in range(3)], 1).round().astype(np.uint8)
+        lut.setflags(write=False)
+        return lut
     if name not in COLORMAPS:
-        raise ValueError(f"unknown colormap '{name}'; known colormaps: {', '.join(sorted(COLORMAPS))}")
+        raise ValueError(f"unknown colormap '{name}'; known colormaps: {', '.join(colormap_names())}")
     ramp = np.arange(256, dtype=np.uint8).reshape(256, 1)
     lut = cv2.applyColorMap(ramp, COLORMAPS[name])[:, 0, ::-1].copy()  # OpenCV gives BGR
     lut.setflags(write=False)
@@ -80,3 +106,47 @@ def apply_colormap(
     if nan.any():
         out[nan] = np.asarray(nan_color, dtype=np.uint8)
     return out
+
+
+@dataclass(frozen=True)
+class DynamicRangeColormap:
+    """dB maps: [reference - dynamic_range_db, reference] -> colours; ``reference_db`` a number or "peak"."""
+
+    dynamic_range_db: float
+    reference_db: float | str = "peak"
+    name: str = "inferno"
+    nan_color: tuple[int, int, int] = (0, 0, 0)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.dynamic_range_db) and self.dynamic_range_db > 0):
+            raise ValueError(
+                f"dynamic_range_db must be a finite number > 0 dB, got {self.dynamic_range_db!r}"
+            )
+        ref = self.reference_db
+        if ref != "peak" and (isinstance(ref, str) or not np.isfinite(ref)):
+            raise ValueError(f"reference_db must be 'peak' or a finite level in dB, got {ref!r}")
+        FixedColormap(0.0, 1.0, self.name, self.nan_color)  # validates name and colour
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        v = np.asarray(values, dtype=np.float32)
+        if self.reference_db == "peak":
+            finite = v[np.isfinite(v)]
+            ref = float(finite.max()) if finite.size else 0.0
+        else:
+            ref = float(self.reference_db)
+        return apply_colormap(v, ref - self.dynamic_range_db, ref, self.name, self.nan_color)
+
+
+def make_colormap(
+    vmin: float,
+    vmax: float,
+    name: str = "inferno",
+    nan_color: Sequence[int] = (0, 0, 0),
+    dynamic_range_db: float | None = None,
+    reference_db: float | str = "peak",
+) -> FixedColormap | DynamicRangeColormap:
+    """The sensor plugins' colormap from their config: a dynamic range when given, else [vmin, vmax]."""
+    color = tuple(int(c) for c in nan_color)
+    if dynamic_range_db is not None:
+        return DynamicRangeColormap(float(dynamic_range_db), reference_db, name, color)
+    return FixedColormap(float(vmin), float(vmax), name, color)

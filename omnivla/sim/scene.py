@@ -52,6 +52,7 @@ class SceneObject:
 
     ``size`` is (radius, radius) for a disc and the half extents (hx, hy) for an axis-aligned rectangle.
     ``label`` is the 1-based candidate number (0: not a candidate). ``temperature_c=None`` means ambient.
+    ``emissivity`` scales what the thermal camera sees (omnivla.sensors.thermal_model).
     """
 
     name: str
@@ -64,9 +65,12 @@ class SceneObject:
     label: int = 0
     temperature_c: float | None = None
     radar_amplitude: float = 0.0
+    emissivity: float = 1.0
     tones_hz: tuple[float, ...] = ()
     sound_amplitude: float = 0.0
     tone_phases: tuple[float, ...] = ()
+    #: an occluder for the radar (omnivla.sensors.fmcw.MATERIAL_LOSS_DB key, e.g. "cardboard", "metal")
+    radar_material: str | None = None
 
     def contains(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Footprint test on the table plane (vectorised)."""

@@ -1,7 +1,10 @@
-"""Microphone array (ReSpeaker-like 6-mic circle): audio -> STFT -> broadband SRP az/el heatmap in dB.
+"""Microphone array (ReSpeaker 6-mic circle): audio -> STFT -> broadband SRP az/el heatmap in dB.
 
 The steered-response power sums |w_b^H x_{f,b}|² over the STFT bins of the band [f_min_hz, f_max_hz] and over
-frames: the broadband form of eq. 1, with Φ_k = 2π f p_k·u / c per bin.
+frames: the broadband form of eq. 1, with Φ_k = 2π f p_k·u / c per bin. It is computed from the per-bin
+cross-spectral matrices (omnivla.sensors.beamforming.CsmBeamformer), batched over frames; ``phat`` whitens
+each spectrum first (SRP-PHAT). Geometry: a circle (``n_mics``, ``radius_m``; the synthetic rig), or
+``geometry: respeaker6 | <path.yaml>`` (omnivla/sensors/boards/), or explicit ``mic_positions`` (metres).
 """
 
 from __future__ import annotations
@@ -15,9 +18,16 @@ import numpy as np
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
-from omnivla.sensors.beamforming import broadband_steering, power_to_db, srp_power
-from omnivla.sensors.calibration import load_calibration
-from omnivla.sensors.colormaps import FixedColormap
+from omnivla.sensors.beamforming import (
+    broadband_steering,
+    csm_beamformer,
+    csm_features,
+    db,
+    half_power_beamwidth,
+)
+from omnivla.sensors.boards import load_board, positions_m
+from omnivla.sensors.calibration import apply_calibration, load_calibration
+from omnivla.sensors.colormaps import make_colormap
 from omnivla.sim.scene import Scene, world_to_array
 
 #: calibration of the synthetic rig (omnivla.sim.scene.angular_calibration of the default mount and grid)
@@ -35,6 +45,9 @@ class MicArray(SensorPlugin):
 
     def __init__(
         self,
+        geometry: str | Path | None = None,
+        mic_positions: Sequence[Sequence[float]] | None = None,
+        phat: bool = False,
         n_mics: int = 6,
         radius_m: float = 0.0463,
         sample_rate: int = 16000,
@@ -55,12 +68,32 @@ class MicArray(SensorPlugin):
         mount_xyz: Sequence[float] = (0.04, 0.03, 0.55),
         vmin: float = -4.0,
         vmax: float = 6.0,
+        dynamic_range_db: float | None = None,
+        reference_db: float | str = "peak",
         colormap: str = "turbo",
         nan_color: Sequence[int] = (0, 0, 0),
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
     ) -> None:
+        board = load_board(geometry, "microphones") if geometry is not None else {}
+        self.geometry = None if geometry is None else str(geometry)
+        if board:
+            sample_rate = int(board.get("sample_rate", sample_rate))
+            grid = {"az_min_deg": az_min_deg, "az_max_deg": az_max_deg, "n_az": n_az}
+            grid |= {"el_min_deg": el_min_deg, "el_max_deg": el_max_deg, "n_el": n_el}
+            grid |= {k: board[k] for k in grid if k in board}
+            az_min_deg, az_max_deg, n_az = grid["az_min_deg"], grid["az_max_deg"], grid["n_az"]
+            el_min_deg, el_max_deg, n_el = grid["el_min_deg"], grid["el_max_deg"], grid["n_el"]
+            if mic_positions is None:
+                mic_positions = positions_m(
+                    board["mic_positions"], board.get("positions_unit", "m"), None, "mic_positions"
+                )
+        if mic_positions is not None:
+            positions = positions_m(mic_positions, "m", None, "mic_positions")
+            n_mics = len(positions)
         if int(n_mics) < 2:
             raise ValueError(f"n_mics must be >= 2, got {n_mics}")
+        if int(n_az) < 1 or int(n_el) < 1:
+            raise ValueError(f"n_az and n_el must be >= 1, got n_az={n_az}, n_el={n_el}")
         if not 0 < f_min_hz < f_max_hz <= sample_rate / 2:
             raise ValueError(
                 f"f_min_hz/f_max_hz: need 0 < f_min_hz < f_max_hz <= sample_rate/2, "
@@ -77,39 +110,47 @@ class MicArray(SensorPlugin):
         self.floor_db = float(floor_db)
         self.noise_std = float(noise_std)
         self.mount_xyz = tuple(float(v) for v in mount_xyz)
-        self.cmap = FixedColormap(float(vmin), float(vmax), colormap, tuple(nan_color))
+        self.phat = bool(phat)
+        self.cmap = make_colormap(vmin, vmax, colormap, nan_color, dynamic_range_db, reference_db)
         self.calibration = load_calibration(calibration, "acoustic")
 
-        angles = 2 * np.pi * np.arange(self.n_mics) / self.n_mics
+        if mic_positions is None:
+            angles = 2 * np.pi * np.arange(self.n_mics) / self.n_mics
+            positions = self.radius_m * np.stack([np.cos(angles), np.sin(angles)], axis=1)
         #: (n_mics, 2) metres, one row per raw column
-        self.element_positions = self.radius_m * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self.element_positions = positions
         freqs = np.fft.rfftfreq(self.n_fft, 1.0 / self.sample_rate)
         self._bins = np.flatnonzero((freqs >= f_min_hz) & (freqs <= f_max_hz))
         self.band_hz = freqs[self._bins]
         self._window = np.hanning(self.n_fft).astype(np.float32)
         self._window_gain = float(self._window.sum())
+        if self._bins.size == 0:
+            raise ValueError(
+                f"f_min_hz/f_max_hz: no STFT bin of n_fft = {self.n_fft} at {self.sample_rate} Hz lies in "
+                f"[{f_min_hz}, {f_max_hz}] Hz"
+            )
         self._steering = broadband_steering(
             self.element_positions, self.azimuth_deg, self.elevation_deg, self.band_hz, self.speed_of_sound
         )
+        self._bf = csm_beamformer(self._steering)
+        self._torch: dict[str, Any] = {}
+
+    @property
+    def beamwidth_deg(self) -> float:
+        """Half-power azimuth beamwidth at boresight at the band's top frequency (the narrowest beam)."""
+        return half_power_beamwidth(self.element_positions, self.speed_of_sound / float(self.band_hz[-1]))
 
     def raw_spec(self) -> RawSpec:
         return RawSpec((self.n_samples, self.n_mics))
 
-    def preprocess(self, raw: np.ndarray) -> SensorMap:
-        """All-zero audio gives a flat map at ``floor_db`` with flag "silent"; NaN/Inf samples become 0."""
-        x = np.asarray(raw, dtype=np.float32)
-        if x.ndim != 2:
-            raise ValueError(f"raw: audio must be 2-D (n_samples, n_mics), got shape {x.shape}")
-        if x.shape[1] != self.n_mics:
-            raise ValueError(
-                f"n_mics: audio has {x.shape[1]} channels (columns), expected n_mics = {self.n_mics} "
-                f"(shape (n_samples, n_mics))"
-            )
-        if x.shape[0] < self.n_fft:
-            raise ValueError(
-                f"n_samples: audio has {x.shape[0]} samples, expected at least n_fft = {self.n_fft} "
-                f"(one FFT window)"
-            )
+    def preprocess(self, raw: np.ndarray, sample_rate: int | None = None) -> SensorMap:
+        """All-zero audio gives a flat map at ``floor_db`` with flag "silent"; NaN/Inf samples become 0
+        (flag "nonfinite"); samples so large that float32 powers overflow are rescaled (flag "rescaled").
+
+        ``sample_rate`` (optional) is checked against the array's: a mismatch is an error, not a silent
+        misdirection (delays scale with it).
+        """
+        x = self._check(raw, sample_rate, batched=False)
         flags: set[str] = set()
         finite = np.isfinite(x)
         if not finite.all():
@@ -119,12 +160,67 @@ class MicArray(SensorPlugin):
         if not np.any(x):
             flags.add("silent")
             return self._map(np.full(shape, self.floor_db, dtype=np.float32), flags)
-        n_frames = 1 + (x.shape[0] - self.n_fft) // self.hop
+        values = self.maps(x[None])[0]
+        if not np.isfinite(values).all():  # float32 overflow of huge samples: rescale, add the gain back
+            peak = float(np.abs(x).max())
+            values = self.maps(x[None] / peak)[0] + np.float32(20 * np.log10(peak))
+            flags.add("rescaled")
+        return self._map(values, flags)
+
+    def maps(self, audio, backend: str = "numpy"):
+        """Batched maps in dB, (N, n_el, n_az), from (N, n_samples, n_mics) finite audio (no fallbacks).
+
+        ``backend="torch"`` takes a torch tensor (any device) and returns one; NumPy agrees within 0.01 dB.
+        """
+        if backend == "torch":
+            return self._maps_torch(audio)
+        x = self._check(audio, None, batched=True)
+        n_frames = 1 + (x.shape[1] - self.n_fft) // self.hop
         idx = np.arange(self.n_fft)[None, :] + self.hop * np.arange(n_frames)[:, None]
-        frames = x[idx] * self._window[None, :, None]  # (F, n_fft, K)
-        spec = np.fft.rfft(frames, axis=1)[:, self._bins, :] / self._window_gain  # (F, B, K)
-        power = srp_power(spec.astype(np.complex64), self._steering) / (n_frames * self.n_mics**2)
-        return self._map(power_to_db(power, self.floor_db).reshape(shape), flags)
+        frames = x[:, idx] * self._window[None, None, :, None]  # (N, F, n_fft, K)
+        spec = np.fft.rfft(frames, axis=2)[:, :, self._bins, :]  # (N, F, B, K)
+        spec = (spec / self._window_gain).astype(np.complex64)
+        power = self._bf.power(csm_features(spec, self.phat)) / np.float32(n_frames * self.n_mics**2)
+        return db(power, self.floor_db).reshape(len(x), len(self.elevation_deg), len(self.azimuth_deg))
+
+    def _maps_torch(self, audio):
+        import torch
+
+        x = audio.to(torch.float32)
+        key = str(x.device)
+        if key not in self._torch:
+            self._torch[key] = (
+                torch.as_tensor(self._window, device=x.device),
+                torch.as_tensor(self._bins, device=x.device),
+            )
+        window, bins = self._torch[key]
+        frames = x.unfold(1, self.n_fft, self.hop)  # (N, F, K, n_fft)
+        spec = torch.fft.rfft(frames * window, dim=-1)[..., bins] / self._window_gain  # (N, F, K, B)
+        spec = spec.transpose(-1, -2)  # (N, F, B, K)
+        power = self._bf.power(csm_features(spec, self.phat)) / (spec.shape[1] * self.n_mics**2)
+        return db(power, self.floor_db).reshape(len(x), len(self.elevation_deg), len(self.azimuth_deg))
+
+    def _check(self, raw: np.ndarray, sample_rate: int | None, batched: bool) -> np.ndarray:
+        if sample_rate is not None and int(sample_rate) != self.sample_rate:
+            raise ValueError(
+                f"sample_rate: audio is at {sample_rate} Hz, expected sample_rate = {self.sample_rate} Hz "
+                "(resample first or configure the sensor)"
+            )
+        x = np.asarray(raw, dtype=np.float32)
+        if x.ndim != 2 + batched:
+            want = "(N, n_samples, n_mics)" if batched else "(n_samples, n_mics)"
+            raise ValueError(f"raw: audio must be {2 + batched}-D {want}, got shape {x.shape}")
+        if x.shape[-1] != self.n_mics:
+            raise ValueError(
+                f"n_mics: audio has {x.shape[-1]} channels (columns), expected n_mics = {self.n_mics} "
+                f"(shape (n_samples, n_mics))"
+            )
+        if x.shape[-2] < self.n_fft:
+            raise ValueError(
+                f"n_samples: audio has {x.shape[-2]} samples, expected at least n_fft = {self.n_fft} "
+                f"(one FFT window)"
+            )
+        return x
 
     def _map(self, values: np.ndarray, flags: set[str]) -> SensorMap:
         return SensorMap(
@@ -133,7 +229,7 @@ class MicArray(SensorPlugin):
 
     def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
         """Angular map shown with elevation up (row 0 = highest elevation), then rotate + crop + resize."""
-        return self.calibration.apply(sensor_map.values[::-1], image_hw)
+        return apply_calibration(self.calibration, sensor_map, image_hw)
 
     def colormap(self, aligned: np.ndarray) -> np.ndarray:
         return self.cmap(aligned)

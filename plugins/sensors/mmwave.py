@@ -1,13 +1,17 @@
-"""TDM-MIMO FMCW mmWave radar: ADC frame -> range FFT -> range gate -> eq. 1 az/el heatmap in dB.
+"""TDM-MIMO FMCW mmWave radar: ADC frame -> range FFT -> clutter removal -> range gate -> eq. 1 -> dB.
 
-ADC convention (TI style, IF = TX * conj(RX)): a point at round-trip distance d gives the sample
-    x[tx, rx, chirp, n] = a * exp(j 2π (f0 d / c + (d / 2) / ΔR * n / N)),    ΔR = c / (2 B),
-so range bin k holds range k ΔR and the phase grows with distance. Eq. 1 expects the element phase to grow
-towards the source (exp(+jΦ_k)), so the range-FFT snapshots are conjugated before beamforming.
+Pipeline per frame (complex64 (n_tx, n_rx, n_chirps, n_samples), TI convention, see omnivla.sensors.fmcw):
+Hann-windowed range FFT, evaluated only at the gated bins (a (n_samples, n_gated) DFT matrix: cheaper than a
+full FFT when the gate keeps a tabletop's few bins); optional static clutter removal (mean over chirps);
+delay-and-sum over the az/el grid (eq. 1) in the cross-spectral-matrix form w^H R w; gated range bins
+combined by power sum (``combine: sum``) or max (``combine: max``); dB. Per-range-bin maps and the range of
+the strongest return per direction come from ``range_maps`` and ``range_of_peak``. Eq. 1 expects the element
+phase to grow towards the source (exp(+jΦ_k)); the TI IF phase grows with distance, so snapshots are
+conjugated before beamforming.
 
-Board: n_rx receivers along x and n_tx transmitters along y, all λ/2 apart, so the virtual array
-(tx + rx) is an n_rx x n_tx planar λ/2 grid that resolves azimuth and elevation (default 3 TX x 4 RX, 12
-virtual elements like an IWR6843AOP-class board; 2 TX would leave elevation nearly unresolved).
+Geometry: the synthetic rig's default is n_rx receivers along x and n_tx transmitters along y, λ/2 apart (a
+planar virtual array). ``board: iwr6843isk | iwr6843aop | <path.yaml>`` loads real geometry and the chirp
+profile (omnivla/sensors/boards/); explicit arguments override the board.
 """
 
 from __future__ import annotations
@@ -21,13 +25,42 @@ import numpy as np
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
-from omnivla.sensors.beamforming import SPEED_OF_LIGHT, power_to_db, steering_matrix, summed_beam_power
-from omnivla.sensors.calibration import load_calibration
-from omnivla.sensors.colormaps import FixedColormap
+from omnivla.sensors.beamforming import (
+    csm_beamformer,
+    csm_features,
+    db,
+    half_power_beamwidth,
+    steering_matrix,
+)
+from omnivla.sensors.boards import load_board, positions_m
+from omnivla.sensors.calibration import apply_calibration, load_calibration
+from omnivla.sensors.colormaps import make_colormap
+from omnivla.sensors.fmcw import ChirpProfile, Occluder, fmcw_frame
 from omnivla.sim.scene import Scene, world_to_array
 
 #: calibration of the synthetic rig (omnivla.sim.scene.angular_calibration of the default mount and grid)
 DEFAULT_CALIBRATION = {"rotation_deg": 0.0, "crop": [0.1899, 0.1376, 0.902, 0.7983]}
+
+#: synthetic-rig defaults of the parameters a board may set
+_RIG = {
+    "n_tx": 3,
+    "n_rx": 4,
+    "n_chirps": 16,
+    "n_samples": 64,
+    "start_freq_ghz": 60.0,
+    "bandwidth_ghz": 4.0,
+    "slope_mhz_per_us": None,
+    "sample_rate_msps": None,
+    "tx_positions": None,
+    "rx_positions": None,
+    "positions_unit": "m",
+    "az_min_deg": -40.0,
+    "az_max_deg": 40.0,
+    "n_az": 32,
+    "el_min_deg": -40.0,
+    "el_max_deg": 40.0,
+    "n_el": 16,
+}
 
 
 @SENSORS.register("mmwave")
@@ -36,91 +69,142 @@ class MmWaveRadar(SensorPlugin):
 
     Clutter removal is OFF by default: the synthetic scenes are static, so subtracting the chirp mean would
     remove every return (the hidden object included). Turn it on for real recordings with a static scene
-    background and moving targets of interest. ``noise_std`` and ``mount_xyz`` only feed ``simulate``.
+    background and moving targets of interest. ``noise_std`` / ``snr_db`` and ``mount_xyz`` only feed
+    ``simulate``. Without ``slope_mhz_per_us`` and ``sample_rate_msps`` the chirp sweeps ``bandwidth_ghz``
+    over the ``n_samples`` samples (the ADC rate then does not matter: only the swept bandwidth does).
     """
 
     unit = "dB"
 
     def __init__(
         self,
-        n_tx: int = 3,
-        n_rx: int = 4,
-        n_chirps: int = 16,
-        n_samples: int = 64,
-        start_freq_ghz: float = 60.0,
-        bandwidth_ghz: float = 4.0,
+        board: str | Path | None = None,
+        n_tx: int | None = None,
+        n_rx: int | None = None,
+        n_chirps: int | None = None,
+        n_samples: int | None = None,
+        start_freq_ghz: float | None = None,
+        bandwidth_ghz: float | None = None,
+        slope_mhz_per_us: float | None = None,
+        sample_rate_msps: float | None = None,
+        tx_positions: Sequence[Sequence[float]] | None = None,
+        rx_positions: Sequence[Sequence[float]] | None = None,
+        positions_unit: str | None = None,
         min_range_m: float = 0.25,
         max_range_m: float = 1.0,
         clutter_removal: bool = False,
-        az_min_deg: float = -40.0,
-        az_max_deg: float = 40.0,
-        n_az: int = 32,
-        el_min_deg: float = -40.0,
-        el_max_deg: float = 40.0,
-        n_el: int = 16,
+        combine: str = "sum",
+        az_min_deg: float | None = None,
+        az_max_deg: float | None = None,
+        n_az: int | None = None,
+        el_min_deg: float | None = None,
+        el_max_deg: float | None = None,
+        n_el: int | None = None,
         floor_db: float = -120.0,
         noise_std: float = 0.05,
+        snr_db: float | None = None,
         mount_xyz: Sequence[float] = (-0.04, -0.03, 0.60),
         vmin: float = -15.0,
         vmax: float = 15.0,
+        dynamic_range_db: float | None = None,
+        reference_db: float | str = "peak",
         colormap: str = "jet",
         nan_color: Sequence[int] = (0, 0, 0),
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
     ) -> None:
-        for name, v in (("n_tx", n_tx), ("n_rx", n_rx), ("n_chirps", n_chirps), ("n_samples", n_samples)):
-            if int(v) < 1:
-                raise ValueError(f"{name} must be >= 1, got {v}")
-        self.n_tx, self.n_rx, self.n_chirps, self.n_samples = (
-            int(n_tx),
-            int(n_rx),
-            int(n_chirps),
-            int(n_samples),
-        )
-        self.start_freq_hz = float(start_freq_ghz) * 1e9
-        self.bandwidth_hz = float(bandwidth_ghz) * 1e9
-        self.range_resolution = SPEED_OF_LIGHT / (2 * self.bandwidth_hz)
+        given = {k: v for k, v in locals().items() if k in _RIG and v is not None}
+        p = {**_RIG, **(load_board(board, "radar") if board is not None else {}), **given}
+        unknown = set(p) - set(_RIG)
+        if unknown:
+            raise ValueError(f"board '{board}': unknown field(s) {sorted(unknown)}; allowed: {sorted(_RIG)}")
+        self.board = None if board is None else str(board)
+        n = int(p["n_samples"])
+        if p["slope_mhz_per_us"] is not None and p["sample_rate_msps"] is not None:
+            slope, fs = float(p["slope_mhz_per_us"]) * 1e12, float(p["sample_rate_msps"]) * 1e6
+        else:  # only the swept bandwidth matters: choose fs = n samples per µs
+            fs = 1e6 * n
+            slope = float(p["bandwidth_ghz"]) * 1e9 * fs / n
+        for name in ("n_chirps", "n_samples", "n_az", "n_el"):
+            if int(p[name]) < 1:
+                raise ValueError(f"{name} must be >= 1, got {p[name]}")
+        if not (slope > 0 and fs > 0 and float(p["start_freq_ghz"]) > 0):
+            raise ValueError(
+                "start_freq_ghz, slope_mhz_per_us / bandwidth_ghz and sample_rate_msps must be > 0"
+            )
+        self.profile = ChirpProfile(float(p["start_freq_ghz"]) * 1e9, slope, fs, n, int(p["n_chirps"]))
+        self.n_chirps, self.n_samples = self.profile.n_chirps, n
+        self.start_freq_hz = self.profile.start_freq_hz
+        self.bandwidth_hz = self.profile.bandwidth_hz
+        self.range_resolution = self.profile.range_resolution
+        self._set_geometry(p)
+        if combine not in ("sum", "max"):
+            raise ValueError(f"combine: expected 'sum' or 'max', got {combine!r}")
+        self.combine = combine
         self.min_range_m, self.max_range_m = float(min_range_m), float(max_range_m)
         self.clutter_removal = bool(clutter_removal)
-        self.azimuth_deg = np.linspace(float(az_min_deg), float(az_max_deg), int(n_az))
-        self.elevation_deg = np.linspace(float(el_min_deg), float(el_max_deg), int(n_el))
+        self.azimuth_deg = np.linspace(float(p["az_min_deg"]), float(p["az_max_deg"]), int(p["n_az"]))
+        self.elevation_deg = np.linspace(float(p["el_min_deg"]), float(p["el_max_deg"]), int(p["n_el"]))
         self.floor_db = float(floor_db)
         self.noise_std = float(noise_std)
+        self.snr_db = None if snr_db is None else float(snr_db)
         self.mount_xyz = tuple(float(v) for v in mount_xyz)
-        self.cmap = FixedColormap(float(vmin), float(vmax), colormap, tuple(nan_color))
+        self.cmap = make_colormap(vmin, vmax, colormap, nan_color, dynamic_range_db, reference_db)
         self.calibration = load_calibration(calibration, "mmwave")
 
-        half = self.wavelength / 2
-        self.rx_positions = np.stack(
-            [(np.arange(self.n_rx) - (self.n_rx - 1) / 2) * half, np.zeros(self.n_rx)], 1
-        )
-        self.tx_positions = np.stack(
-            [np.zeros(self.n_tx), (np.arange(self.n_tx) - (self.n_tx - 1) / 2) * half], 1
-        )
-        #: virtual array (K = n_tx * n_rx, 2), tx-major: row m * n_rx + n is TX m with RX n
-        self.element_positions = (self.tx_positions[:, None, :] + self.rx_positions[None, :, :]).reshape(
-            -1, 2
-        )
-        ranges = np.arange(self.n_samples) * self.range_resolution
+        ranges = self.profile.ranges_m
         self.range_bins = np.flatnonzero((ranges >= self.min_range_m) & (ranges <= self.max_range_m))
         if self.range_bins.size == 0:
             raise ValueError(
                 f"max_range_m/min_range_m: no range bin in [{self.min_range_m}, {self.max_range_m}] m "
                 f"(bins are {self.range_resolution:.4f} m, up to {ranges[-1]:.3f} m)"
             )
-        self._window = np.hanning(self.n_samples).astype(np.float32)
-        self._window_gain = float(self._window.sum())
+        self.gated_ranges_m = ranges[self.range_bins]
+        window = np.hanning(n)
+        dft = np.exp(-2j * np.pi * np.outer(np.arange(n), self.range_bins) / n)
+        #: windowed DFT at the gated bins, scaled so a unit-amplitude return peaks at 1: (n_samples, gated)
+        self._gate_dft = (window[:, None] * dft / window.sum()).astype(np.complex64)
+        self._window = window.astype(np.float32)
+        self._window_gain = float(window.sum())
         self._steering = steering_matrix(
             self.element_positions, self.azimuth_deg, self.elevation_deg, self.wavelength
+        )
+        self._bf = csm_beamformer(self._steering)
+        self._torch_dft: dict[str, Any] = {}
+
+    def _set_geometry(self, p: dict[str, Any]) -> None:
+        lam = self.profile.wavelength
+        unit = str(p["positions_unit"])
+        if p["tx_positions"] is not None or p["rx_positions"] is not None:
+            if p["tx_positions"] is None or p["rx_positions"] is None:
+                raise ValueError("tx_positions/rx_positions: give both antenna lists, or neither")
+            self.tx_positions = positions_m(p["tx_positions"], unit, lam, "tx_positions")
+            self.rx_positions = positions_m(p["rx_positions"], unit, lam, "rx_positions")
+        else:
+            n_tx, n_rx = int(p["n_tx"]), int(p["n_rx"])
+            if n_tx < 1 or n_rx < 1:
+                raise ValueError(f"n_tx and n_rx must be >= 1, got n_tx={n_tx}, n_rx={n_rx}")
+            half = lam / 2
+            self.rx_positions = np.stack([(np.arange(n_rx) - (n_rx - 1) / 2) * half, np.zeros(n_rx)], 1)
+            self.tx_positions = np.stack([np.zeros(n_tx), (np.arange(n_tx) - (n_tx - 1) / 2) * half], 1)
+        self.n_tx, self.n_rx = len(self.tx_positions), len(self.rx_positions)
+        #: virtual array (K = n_tx * n_rx, 2), tx-major: row m * n_rx + n is TX m with RX n
+        self.element_positions = (self.tx_positions[:, None, :] + self.rx_positions[None, :, :]).reshape(
+            -1, 2
         )
 
     @property
     def wavelength(self) -> float:
-        """Wavelength at the chirp's centre frequency, metres."""
-        return SPEED_OF_LIGHT / (self.start_freq_hz + self.bandwidth_hz / 2)
+        """Wavelength at the centre of the sampled sweep, metres."""
+        return self.profile.wavelength
 
     @property
     def raw_shape(self) -> tuple[int, int, int, int]:
         return (self.n_tx, self.n_rx, self.n_chirps, self.n_samples)
+
+    @property
+    def beamwidth_deg(self) -> float:
+        """Half-power azimuth beamwidth at boresight of the virtual array (numerical, uniform weights)."""
+        return half_power_beamwidth(self.element_positions, self.wavelength)
 
     def raw_spec(self) -> RawSpec:
         return RawSpec((*self.raw_shape, 2))
@@ -138,81 +222,168 @@ class MmWaveRadar(SensorPlugin):
             )
         return (s[..., 0] + 1j * s[..., 1]).astype(np.complex64)
 
+    # ---- pipeline -------------------------------------------------------------------------------------
     def preprocess(self, raw: np.ndarray) -> SensorMap:
-        x = np.asarray(raw)
-        if not np.iscomplexobj(x):
-            raise ValueError(
-                f"raw: mmwave ADC frame must be complex (n_tx, n_rx, n_chirps, n_samples) = "
-                f"{self.raw_shape}, got real dtype {x.dtype} with shape {x.shape}; "
-                "stored frames go through from_storage() first"
+        """Documented fallbacks: NaN/Inf samples -> 0 (flag "nonfinite"); no energy in the range gate (an
+        all-zero frame, or nothing but static clutter removed) -> flat map at ``floor_db`` (flag "silent");
+        samples so large that float32 powers overflow are rescaled (flag "rescaled")."""
+        x = self._check(raw, batched=False)[None]
+        feats, flags = self._features(x)
+        if self.combine == "max":
+            power = self._bf.power(feats).max(axis=1)
+        else:
+            power = self._bf.power(feats.sum(axis=1))
+        values = self._db(power[0])
+        if not np.isfinite(values).all():  # float32 overflow of huge samples: rescale, add the gain back
+            x = np.where(np.isfinite(x), x, 0)
+            peak = float(np.abs(x).max())
+            feats, _ = self._features(x / peak)
+            p = (
+                self._bf.power(feats).max(axis=1)
+                if self.combine == "max"
+                else self._bf.power(feats.sum(axis=1))
             )
-        if x.shape != self.raw_shape:
-            raise ValueError(
-                f"raw: mmwave ADC frame shape must be (n_tx, n_rx, n_chirps, n_samples) = {self.raw_shape}, "
-                f"got {x.shape}"
-            )
-        flags: set[str] = set()
-        finite = np.isfinite(x)
-        if not finite.all():
-            x = np.where(finite, x, 0)
-            flags.add("nonfinite")
-        x = x.astype(np.complex64)
-        if not np.any(x):
-            flags.add("silent")
-        if self.clutter_removal:
-            x = x - x.mean(axis=2, keepdims=True)
-        spec = self._range_fft(x)[..., self.range_bins]
-        k = self.n_tx * self.n_rx
-        snapshots = np.conj(spec.reshape(k, -1).T)  # (chirps * gated bins, K)
-        # sum over gated range bins, mean over chirps
-        power = summed_beam_power(snapshots, self._steering) / (self.n_chirps * k**2)
-        values = power_to_db(power, self.floor_db).reshape(len(self.elevation_deg), len(self.azimuth_deg))
-        return SensorMap(
-            values, "dB", "angular", self.azimuth_deg.copy(), self.elevation_deg.copy(), frozenset(flags)
+            values = self._db(p[0]) + np.float32(20 * np.log10(peak))
+            flags.add("rescaled")
+        if "silent" in flags:
+            values = np.full_like(values, self.floor_db)
+        return self._map(values, flags)
+
+    def maps(self, raw, backend: str = "numpy"):
+        """Batched power-sum maps in dB, (N, n_el, n_az): raw (N, n_tx, n_rx, n_chirps, n_samples) complex.
+
+        ``backend="torch"`` takes a complex torch tensor (any device) and returns a torch tensor; NumPy and
+        torch agree within 0.01 dB. No fallbacks here: the input must be finite.
+        """
+        if backend == "torch":
+            import torch
+
+            x = raw.to(torch.complex64)
+            key = str(x.device)
+            if key not in self._torch_dft:
+                self._torch_dft[key] = torch.as_tensor(self._gate_dft, device=x.device)
+            y = x @ self._torch_dft[key]
+            if self.clutter_removal:
+                y = y - y.mean(dim=3, keepdim=True)
+            y = y.conj().reshape(x.shape[0], -1, self.n_chirps, len(self.range_bins)).permute(0, 2, 3, 1)
+            feats = csm_features(y).reshape(len(x), len(self.range_bins), -1).sum(dim=1)
+            power = self._bf.power(feats) / (self.n_chirps * self._k**2)
+            return db(power, self.floor_db).reshape(-1, len(self.elevation_deg), len(self.azimuth_deg))
+        x = self._check(raw, batched=True)
+        feats, _ = self._features(x)
+        return self._db(self._bf.power(feats.sum(axis=1))).reshape(
+            -1, len(self.elevation_deg), len(self.azimuth_deg)
         )
+
+    def range_maps(self, raw: np.ndarray) -> np.ndarray:
+        """Per gated range bin maps in dB, (n_gated, n_el, n_az); ranges in ``gated_ranges_m``."""
+        feats, _ = self._features(self._check(raw, batched=False)[None])
+        return self._db(self._bf.power(feats[0])).reshape(-1, len(self.elevation_deg), len(self.azimuth_deg))
+
+    def range_of_peak(self, raw: np.ndarray) -> np.ndarray:
+        """Range (m) of the strongest gated return per direction, (n_el, n_az)."""
+        return self.gated_ranges_m[np.argmax(self.range_maps(raw), axis=0)].astype(np.float32)
 
     def range_profile(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ranges_m, power) over all range bins, power summed over elements and averaged over chirps."""
-        spec = self._range_fft(np.asarray(raw, dtype=np.complex64))
+        spec = np.fft.fft(np.asarray(raw, dtype=np.complex64) * self._window, axis=-1) / self._window_gain
         power = (np.abs(spec) ** 2).sum(axis=(0, 1)).mean(axis=0)
-        return np.arange(self.n_samples) * self.range_resolution, power
+        return self.profile.ranges_m, power
 
-    def _range_fft(self, x: np.ndarray) -> np.ndarray:
-        """Hann-windowed FFT over fast time, scaled so a unit-amplitude return peaks at 1."""
-        return np.fft.fft(x * self._window, axis=-1) / self._window_gain
+    @property
+    def _k(self) -> int:
+        return self.n_tx * self.n_rx
+
+    def _check(self, raw: np.ndarray, batched: bool) -> np.ndarray:
+        x = np.asarray(raw)
+        want = ("N", *self.raw_shape) if batched else self.raw_shape
+        if not np.iscomplexobj(x):
+            raise ValueError(
+                f"raw: mmwave ADC frame must be complex (n_tx, n_rx, n_chirps, n_samples) = {want}, "
+                f"got real dtype {x.dtype} with shape {x.shape}; stored frames go through from_storage()"
+            )
+        if x.shape[batched:] != self.raw_shape or x.ndim != 4 + batched:
+            raise ValueError(
+                f"raw: mmwave ADC frame shape must be {'(N, ' if batched else '('}n_tx, n_rx, n_chirps, "
+                f"n_samples) = {want}, got {x.shape}"
+            )
+        return x
+
+    def _features(self, x: np.ndarray) -> tuple[np.ndarray, set[str]]:
+        """Gated range spectra -> per-bin CSM features (N, gated, K²), normalised per chirp and element²."""
+        flags: set[str] = set()
+        y = x.astype(np.complex64, copy=False) @ self._gate_dft  # (N, tx, rx, chirps, gated)
+        if not np.isfinite(y).all():  # rare: clean the input only when needed
+            finite = np.isfinite(x)
+            flags.add("nonfinite")
+            y = np.where(finite, x, 0).astype(np.complex64) @ self._gate_dft
+        if self.clutter_removal:
+            y = y - y.mean(axis=3, keepdims=True)
+        snap = np.conj(y.reshape(len(x), self._k, self.n_chirps, -1)).transpose(0, 2, 3, 1)  # (N, C, G, K)
+        feats = csm_features(snap) / np.float32(self.n_chirps * self._k**2)
+        if not feats.reshape(len(x), -1, self._k**2)[..., : self._k].any():
+            flags.add("silent")
+        return feats.reshape(len(x), -1, self._k**2), flags
+
+    def _db(self, power: np.ndarray) -> np.ndarray:
+        return db(power, self.floor_db)
+
+    def _map(self, values: np.ndarray, flags: set[str]) -> SensorMap:
+        shape = (len(self.elevation_deg), len(self.azimuth_deg))
+        return SensorMap(
+            values.reshape(shape).astype(np.float32),
+            "dB",
+            "angular",
+            self.azimuth_deg.copy(),
+            self.elevation_deg.copy(),
+            frozenset(flags),
+        )
 
     def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
-        """Angular map shown with elevation up (row 0 = highest elevation), then rotate + crop + resize."""
-        return self.calibration.apply(sensor_map.values[::-1], image_hw)
+        """Rotate + crop + resize / homography of the map shown elevation-up, or the angular projection."""
+        return apply_calibration(self.calibration, sensor_map, image_hw)
 
     def colormap(self, aligned: np.ndarray) -> np.ndarray:
         return self.cmap(aligned)
 
+    # ---- forward model --------------------------------------------------------------------------------
     def simulate(self, scene: Scene) -> np.ndarray:
-        """Point scatterers -> ADC frame: exact two-way TX/RX path per antenna pair, 1/R² amplitude, noise."""
-        pts, amps = [], []
-        for obj in scene.objects:
+        """Scene objects' point scatterers (RCS = radar_amplitude² per object, spread over its points) ->
+        ADC frame; objects with ``radar_material`` occlude the others (omnivla.sensors.fmcw)."""
+        pts, rcs, owners = [], [], []
+        for i, obj in enumerate(scene.objects):
             if obj.radar_amplitude > 0:
                 p = obj.radar_points()
                 pts.append(p)
-                amps.append(np.full(len(p), obj.radar_amplitude / len(p) ** 0.5))
-        shape = self.raw_shape
-        frame = np.zeros((self.n_tx, self.n_rx, self.n_samples), dtype=np.complex128)
-        if pts:
-            a = world_to_array(np.concatenate(pts), self.mount_xyz)  # (P, 3), array frame
-            amp = np.concatenate(amps)
-
-            def dist(ant: np.ndarray) -> np.ndarray:  # (P, A): antennas lie in the array plane z = 0
-                d = a[:, None, :2] - ant[None, :, :]
-                return np.sqrt((d**2).sum(-1) + a[:, None, 2] ** 2)
-
-            d = dist(self.tx_positions)[:, :, None] + dist(self.rx_positions)[:, None, :]  # (P, tx, rx)
-            n = np.arange(self.n_samples) / self.n_samples
-            phase = self.start_freq_hz * d / SPEED_OF_LIGHT
-            beat = (d / 2 / self.range_resolution)[..., None] * n  # cycles up to sample n
-            gain = amp / (d.mean(axis=(1, 2)) / 2) ** 2
-            frame = np.einsum("p,ptrn->trn", gain, np.exp(2j * np.pi * (phase[..., None] + beat)))
+                rcs.append(np.full(len(p), obj.radar_amplitude**2 / len(p)))
+                owners.append(np.full(len(p), i))
+        if not pts:
+            points, cross, owner = np.zeros((0, 3)), np.zeros(0), np.zeros(0, int)
+        else:
+            points = world_to_array(np.concatenate(pts), self.mount_xyz)
+            cross, owner = np.concatenate(rcs), np.concatenate(owners)
+        amp = np.ones(len(points))
+        for i, obj in enumerate(scene.objects):
+            material = getattr(obj, "radar_material", None)
+            if material:
+                occ = _occluder(obj, self.mount_xyz, material)
+                amp = np.where(owner == i, amp, amp * occ.amplitude_factor(points))
         rng = np.random.default_rng([scene.noise_seed, zlib.crc32(b"mmwave")])
-        noise = rng.standard_normal((*shape, 2), dtype=np.float32) * (self.noise_std / np.sqrt(2))
-        out = np.broadcast_to(frame[:, :, None, :], shape) + (noise[..., 0] + 1j * noise[..., 1])
-        return out.astype(np.complex64)
+        return fmcw_frame(
+            self.profile,
+            self.tx_positions,
+            self.rx_positions,
+            points,
+            cross * amp**2,
+            snr_db=self.snr_db,
+            noise_std=self.noise_std,
+            rng=rng,
+        )
+
+
+def _occluder(obj: Any, mount_xyz: tuple[float, float, float], material: str) -> Occluder:
+    """A scene object's volume (footprint x [0, z_top]; a disc's bounding square) in the array frame."""
+    hx, hy = obj.size
+    lo = world_to_array(np.array([[obj.x - hx, obj.y - hy, obj.z_top]]), mount_xyz)[0]
+    hi = world_to_array(np.array([[obj.x + hx, obj.y + hy, 0.0]]), mount_xyz)[0]
+    return Occluder(tuple(np.minimum(lo, hi)), tuple(np.maximum(lo, hi)), material)

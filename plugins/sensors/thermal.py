@@ -1,4 +1,9 @@
-"""Radiometric thermal camera (MLX90640-like 24x32 by default): a °C raster, calibrated into the RGB frame."""
+"""Radiometric thermal camera (MLX90640-like 24x32 by default): a °C raster, calibrated into the RGB frame.
+
+``camera: lepton35 | mlx90640 | <path.yaml>`` (omnivla/sensors/boards/) sets resolution, FOV, NETD, blur and
+the native input format; :meth:`ThermalCamera.convert` turns a native frame (Lepton centikelvin, MLX90640
+°C values) into the °C raster that ``preprocess`` and the datasets use.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +12,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
-from omnivla.sensors.calibration import load_calibration
+from omnivla.sensors.boards import load_board
+from omnivla.sensors.calibration import apply_calibration, load_calibration
 from omnivla.sensors.colormaps import FixedColormap
+from omnivla.sensors.thermal_formats import CONVERTERS, to_celsius
+from omnivla.sensors.thermal_model import render
 from omnivla.sim.scene import Scene, pinhole_table_points
 
 #: calibration of the synthetic rig (omnivla.sim.scene.pinhole_calibration of the default mount)
@@ -28,6 +35,9 @@ class ThermalCamera(SensorPlugin):
 
     def __init__(
         self,
+        camera: str | Path | None = None,
+        input_format: str | None = None,
+        telemetry_rows: int | None = None,
         rows: int = 24,
         cols: int = 32,
         fov_deg: float = 55.0,
@@ -42,6 +52,18 @@ class ThermalCamera(SensorPlugin):
         nan_color: Sequence[int] = (0, 0, 0),
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
     ) -> None:
+        board = load_board(camera, "thermal") if camera is not None else {}
+        self.camera = None if camera is None else str(camera)
+        rows, cols = int(board.get("rows", rows)), int(board.get("cols", cols))
+        fov_deg = float(board.get("fov_deg", fov_deg))
+        noise_c = float(board.get("netd_c", noise_c))
+        blur_sigma_px = float(board.get("blur_sigma_px", blur_sigma_px))
+        self.input_format = str(input_format or board.get("input_format", "degC"))
+        self.telemetry_rows = int(
+            telemetry_rows if telemetry_rows is not None else board.get("telemetry_rows", 0)
+        )
+        if self.input_format not in CONVERTERS:
+            raise ValueError(f"input_format: expected one of {sorted(CONVERTERS)}, got {self.input_format!r}")
         if rows < 1 or cols < 1:
             raise ValueError(f"rows and cols must be >= 1, got rows={rows}, cols={cols}")
         self.rows, self.cols = int(rows), int(cols)
@@ -57,6 +79,11 @@ class ThermalCamera(SensorPlugin):
 
     def raw_spec(self) -> RawSpec:
         return RawSpec((self.rows, self.cols))
+
+    def convert(self, native: np.ndarray) -> np.ndarray:
+        """The camera's native frame (``input_format``) -> float32 (rows, cols) °C raster."""
+        kw = {"telemetry_rows": self.telemetry_rows} if self.input_format == "lepton35_centikelvin" else {}
+        return to_celsius(native, self.input_format, **kw)
 
     def preprocess(self, raw: np.ndarray) -> SensorMap:
         """NaN/Inf pixels (dead pixels, dropped packets) become the frame's finite median, flag "nonfinite".
@@ -77,7 +104,7 @@ class ThermalCamera(SensorPlugin):
         return SensorMap(values, "degC", "pixel", flags=frozenset({"nonfinite"}))
 
     def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
-        return self.calibration.apply(sensor_map.values, image_hw)
+        return apply_calibration(self.calibration, sensor_map, image_hw)
 
     def colormap(self, aligned: np.ndarray) -> np.ndarray:
         return self.cmap(aligned)
@@ -93,13 +120,16 @@ class ThermalCamera(SensorPlugin):
                 self.mount_xyz, self.mount_yaw_deg, self.rows, self.cols, self.fov_deg, 0.0, supersample=2
             )
         wx, wy = self._sim_points
-        temp = np.full(wx.shape, scene.ambient_c, dtype=np.float32)
-        for obj in scene.by_height():
-            t = scene.ambient_c if obj.temperature_c is None else obj.temperature_c
-            temp[obj.contains(wx, wy)] = t
-        img = temp.reshape(self.rows, 2, self.cols, 2).mean(axis=(1, 3))
-        if self.blur_sigma_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma_px, borderType=cv2.BORDER_REPLICATE)
+        objs = scene.by_height()
         rng = np.random.default_rng([scene.noise_seed, zlib.crc32(b"thermal")])
-        img = img + rng.normal(0.0, self.noise_c, img.shape).astype(np.float32)
-        return img.astype(np.float32)
+        return render(
+            (self.rows, self.cols),
+            [o.contains(wx, wy) for o in objs],
+            [scene.ambient_c if o.temperature_c is None else o.temperature_c for o in objs],
+            [getattr(o, "emissivity", 1.0) for o in objs],
+            scene.ambient_c,
+            supersample=2,
+            blur_sigma_px=self.blur_sigma_px,
+            netd_c=self.noise_c,
+            rng=rng,
+        )

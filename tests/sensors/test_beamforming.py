@@ -93,3 +93,50 @@ def test_summed_power_equals_sum_of_snapshot_powers() -> None:
     w = steering_matrix(pos, np.linspace(-40, 40, 9), np.linspace(-40, 40, 5), LAMBDA)
     x = (rng.normal(size=(50, len(pos))) + 1j * rng.normal(size=(50, len(pos)))).astype(np.complex64)
     assert np.allclose(summed_beam_power(x, w), beam_power(x, w).sum(axis=0), rtol=1e-4)
+
+
+def test_csm_beamformer_equals_direct_and_eq1_loop() -> None:
+    """w^H R w (low-rank CSM form) == the eq. 1 loop for a single-frequency plane wave, and == srp_power."""
+    from omnivla.sensors.beamforming import csm_beamformer, csm_features
+
+    pos = _planar()
+    az, el = np.linspace(-60, 60, 64), np.linspace(-40, 40, 32)
+    x = _plane_wave(pos, 17.0, -8.0, LAMBDA) * (1.0 + 0.3j)
+    steer = steering_matrix(pos, az, el, LAMBDA)
+    bf = csm_beamformer(steer)
+    got = 10 * np.log10(bf.power(csm_features(x[None, None, :].astype(np.complex64)))).reshape(32, 64)
+    for i, j in ((0, 0), (10, 40), (31, 63), (int(np.argmin(abs(el + 8))), int(np.argmin(abs(az - 17))))):
+        phi, theta = np.deg2rad(el[i]), np.deg2rad(az[j])
+        s = sum(
+            x[k]
+            * np.exp(
+                -1j * 2 * np.pi / LAMBDA * (pos[k, 0] * np.cos(phi) * np.sin(theta) + pos[k, 1] * np.sin(phi))
+            )
+            for k in range(len(pos))
+        )
+        assert abs(got[i, j] - 20 * np.log10(abs(s))) < 0.01
+    rng = np.random.default_rng(3)
+    freqs = np.linspace(500, 4000, 40)
+    mic = rng.uniform(-0.05, 0.05, (6, 2))
+    wb = broadband_steering(mic, az, el, freqs)
+    spec = (rng.normal(size=(5, 40, 6)) + 1j * rng.normal(size=(5, 40, 6))).astype(np.complex64)
+    p_csm = csm_beamformer(wb).power(csm_features(spec))
+    assert np.abs(10 * np.log10(p_csm / srp_power(spec, wb))).max() < 0.01
+
+
+def test_csm_numpy_and_torch_agree() -> None:
+    import pytest
+
+    torch = pytest.importorskip("torch")
+    from omnivla.sensors.beamforming import csm_beamformer, csm_features
+
+    rng = np.random.default_rng(4)
+    mic = rng.uniform(-0.05, 0.05, (6, 2))
+    wb = broadband_steering(
+        mic, np.linspace(-60, 60, 64), np.linspace(-60, 60, 32), np.linspace(500, 4000, 30)
+    )
+    spec = (rng.normal(size=(3, 4, 30, 6)) + 1j * rng.normal(size=(3, 4, 30, 6))).astype(np.complex64)
+    bf = csm_beamformer(wb)
+    a = 10 * np.log10(bf.power(csm_features(spec, phat=True)))
+    b = 10 * torch.log10(bf.power(csm_features(torch.as_tensor(spec), phat=True))).numpy()
+    assert a.shape == (3, 2048) and np.abs(a - b).max() < 0.01
