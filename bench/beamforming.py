@@ -53,6 +53,8 @@ def _directions(az_deg: np.ndarray, el_deg: np.ndarray) -> np.ndarray:
 def bench_pyroomacoustics(mics, audio: np.ndarray, out: dict, music: bool) -> None:
     try:
         import pyroomacoustics as pra
+        from pyroomacoustics.doa.doa import ModeVector
+        from pyroomacoustics.doa.grid import GridSphere
     except ImportError:
         print("pyroomacoustics: not installed (pip install 'omnivla[bench]')")
         out["pyroomacoustics"] = "not installed"
@@ -73,17 +75,13 @@ def bench_pyroomacoustics(mics, audio: np.ndarray, out: dict, music: bool) -> No
     res = {}
     for name in ("SRP", "MUSIC") if music else ("SRP",):
         doa = pra.doa.algorithms[name](
-            mic_xyz,
-            mics.sample_rate,
-            mics.n_fft,
-            c=mics.speed_of_sound,
-            num_src=1,
-            dim=3,
-            azimuth=azimuth,
-            colatitude=colatitude,
+            mic_xyz, mics.sample_rate, mics.n_fft, c=mics.speed_of_sound, num_src=1, dim=3, n_grid=16
         )
-        # the map only, as for ours: locate_sources' peak search (grid.find_peaks) is skipped; it does not
-        # finish on this partial-sphere grid in pyroomacoustics 0.10.1
+        # Our exact 64 x 32 directions. Passing azimuth= and colatitude= would make pyroomacoustics build
+        # the cartesian product of their unique values (here ~4M directions), so set the grid directly.
+        doa.grid = GridSphere(spherical_points=np.vstack((azimuth, colatitude)))
+        doa.mode_vec = ModeVector(doa.L, doa.fs, doa.nfft, doa.c, doa.grid)
+        # the map only, as for ours: locate_sources' peak search is left out of both
         doa.freq_bins, doa.num_freq, doa.num_snap = bins, len(bins), stft[0].shape[2]
         doa.freq_hz = bins * float(mics.sample_rate) / mics.n_fft
 
@@ -92,13 +90,14 @@ def bench_pyroomacoustics(mics, audio: np.ndarray, out: dict, music: bool) -> No
                 doa.grid.set_values(0.0)
                 doa._process(s)
 
+        maps(n=1)  # warm-up
         t = time.perf_counter()
-        maps(n=1)  # one map: these baselines are slow enough that one call is a stable figure
-        rate = 1.0 / (time.perf_counter() - t)
+        maps(n=2)
+        rate = 2.0 / (time.perf_counter() - t)
         res[name] = rate
         print(f"pyroomacoustics {name:6s}: {rate:10.3f} maps/s")
     out["pyroomacoustics_srp_phat_maps_per_s"] = res["SRP"]
-    out["pyroomacoustics_music_maps_per_s"] = res.get("MUSIC", "skipped (--music)")
+    out["pyroomacoustics_music_maps_per_s"] = res.get("MUSIC", "skipped (--no-music)")
 
 
 def bench_acoular(mics, audio: np.ndarray, out: dict) -> None:
@@ -137,7 +136,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=64)
     parser.add_argument("--no-baselines", action="store_true", help="skip pyroomacoustics and acoular")
-    parser.add_argument("--music", action="store_true", help="also time pyroomacoustics MUSIC (minutes)")
+    parser.add_argument("--no-music", action="store_true", help="skip pyroomacoustics MUSIC")
     args = parser.parse_args()
     try:
         import torch
@@ -198,7 +197,7 @@ def main() -> None:
     if args.no_baselines:
         out["baselines"] = "skipped (--no-baselines)"
     else:
-        bench_pyroomacoustics(mics, audio, out, args.music)
+        bench_pyroomacoustics(mics, audio, out, not args.no_music)
         bench_acoular(mics, audio, out)
     if isinstance(out.get("pyroomacoustics_srp_phat_maps_per_s"), float):
         phat = SENSORS.build("acoustic", geometry="respeaker6", n_samples=1024, phat=True)
