@@ -41,6 +41,7 @@ homography and rotate/crop forms act on the displayed sensor image (angular maps
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -136,17 +137,37 @@ class RotateCropResize:
         if src.ndim != 2:
             raise ValueError(f"calibration input must be 2-D (rows, cols), got shape {src.shape}")
         h, w = (int(image_hw[0]), int(image_hw[1]))
-        valid = np.isfinite(src).astype(np.float32)
-        num = np.where(valid > 0, src, 0.0).astype(np.float32)
         m = self.inverse_matrix(src.shape, (h, w))
         flags = _INTERPOLATION[self.interpolation] | cv2.WARP_INVERSE_MAP
         kw = {"flags": flags, "borderMode": cv2.BORDER_CONSTANT, "borderValue": 0.0}
+        finite = np.isfinite(src)
+        if finite.all():  # the usual case (preprocess replaces NaN): one warp, geometry-only support cached
+            out = cv2.warpAffine(src, m, (w, h), **kw)
+            return np.multiply(out, self._inverse_support(src.shape, (h, w)), out=out)
+        valid = finite.astype(np.float32)
+        num = np.where(valid > 0, src, 0.0).astype(np.float32)
         num_w = cv2.warpAffine(num, m, (w, h), **kw)
         den_w = cv2.warpAffine(valid, m, (w, h), **kw)
         out = np.full((h, w), np.nan, dtype=np.float32)
         ok = den_w >= 0.5 - 1e-4  # at least half of the sample's support lies inside the sensor image
         out[ok] = num_w[ok] / den_w[ok]
         return out
+
+    @functools.lru_cache(maxsize=64)  # noqa: B019  (instances are frozen, hashable and few)
+    def _inverse_support(self, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
+        """1 / (warped all-valid image) where it is >= 0.5, NaN elsewhere: the normaliser of :meth:`apply`
+        for a fully finite source, which depends on the geometry only."""
+        h, w = dst_hw
+        m = self.inverse_matrix(src_hw, dst_hw)
+        flags = _INTERPOLATION[self.interpolation] | cv2.WARP_INVERSE_MAP
+        den = cv2.warpAffine(
+            np.ones(src_hw, np.float32), m, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT
+        )
+        inv = np.full((h, w), np.nan, dtype=np.float32)
+        ok = den >= 0.5 - 1e-4
+        inv[ok] = 1.0 / den[ok]
+        inv.setflags(write=False)
+        return inv
 
 
 def load_calibration(path_or_dict: Any, sensor_name: str) -> Any:
