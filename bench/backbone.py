@@ -44,22 +44,9 @@ def build(backbone: str, representation: str, vanilla: bool, assets: Path):
     # vanilla: every image a camera through the RGB projector, with lerobot's own embed_prefix
     _, policy, pre, _ = make_tiny(backbone, [], assets, camera_keys=tuple(images))
     if backbone == "smolvla":
-        from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
-        from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
+        from omnivla.backbones.testing import vanilla_smolvla
 
-        c = policy.config
-        fields = (
-            "input_features",
-            "output_features",
-            "vlm_model_name",
-            "resize_imgs_with_padding",
-            "num_vlm_layers",
-            "chunk_size",
-            "n_action_steps",
-            "freeze_vision_encoder",
-            "train_expert_only",
-        )
-        policy = SmolVLAPolicy(SmolVLAConfig(device="cpu", **{f: getattr(c, f) for f in fields}))
+        policy = vanilla_smolvla(policy, camera_keys=tuple(images))
     else:  # lerobot's Pi0 cannot be built at tiny size; restore its prefix embedding on the tiny model
         from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
 

@@ -20,10 +20,8 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
-from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig  # noqa: E402
-from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy  # noqa: E402
 
-from omnivla.backbones.testing import batch, features, make_tiny  # noqa: E402
+from omnivla.backbones.testing import batch, make_tiny, vanilla_smolvla  # noqa: E402
 
 SENSOR = "observation.images.thermal"
 CAMERA = "observation.images.top"
@@ -57,22 +55,8 @@ def main() -> None:
     torch.manual_seed(0)
     _, omni, omni_pre, _ = make_tiny("smolvla", [SENSOR], assets)
     # Vanilla lerobot SmolVLA, same tiny VLM, same freezing, the sensor image as a second camera.
-    inputs, outputs = features([], camera_keys=(SENSOR, CAMERA))
-    cfg = omni.config
-    vanilla_cfg = SmolVLAConfig(
-        input_features=inputs,
-        output_features=outputs,
-        vlm_model_name=cfg.vlm_model_name,
-        resize_imgs_with_padding=cfg.resize_imgs_with_padding,
-        num_vlm_layers=cfg.num_vlm_layers,
-        chunk_size=cfg.chunk_size,
-        n_action_steps=cfg.n_action_steps,
-        freeze_vision_encoder=cfg.freeze_vision_encoder,
-        train_expert_only=cfg.train_expert_only,
-        device="cpu",
-    )
     torch.manual_seed(0)
-    vanilla = SmolVLAPolicy(vanilla_cfg)
+    vanilla = vanilla_smolvla(omni, camera_keys=(SENSOR, CAMERA))
     b = batch([SENSOR, CAMERA], batch_size=args.batch)
 
     # Interleave the two so machine noise hits both alike.

@@ -5,11 +5,10 @@ from __future__ import annotations
 import pytest
 import torch
 from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
-from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
-from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
+from lerobot.policies.smolvla.modeling_smolvla import VLAFlowMatching
 
 from omnivla.backbones.base import SensorMismatchError, parameter_report
-from omnivla.backbones.testing import CHUNK, batch, features, make_tiny
+from omnivla.backbones.testing import CHUNK, batch, features, make_tiny, vanilla_smolvla
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
 
@@ -46,21 +45,7 @@ def test_rgb_prefix_is_lerobots_own(backbone, vanilla, assets):
 def test_rgb_policy_equals_vanilla_lerobot_smolvla(assets):
     _, ours, pre, _ = make_tiny("smolvla", [], assets)
     cfg = ours.config
-    inputs, outputs = features([])
-    vanilla = SmolVLAPolicy(
-        SmolVLAConfig(
-            input_features=inputs,
-            output_features=outputs,
-            vlm_model_name=cfg.vlm_model_name,
-            resize_imgs_with_padding=cfg.resize_imgs_with_padding,
-            num_vlm_layers=cfg.num_vlm_layers,
-            chunk_size=CHUNK,
-            n_action_steps=CHUNK,
-            freeze_vision_encoder=cfg.freeze_vision_encoder,
-            train_expert_only=cfg.train_expert_only,
-            device="cpu",
-        )
-    )
+    vanilla = vanilla_smolvla(ours)
     missing, unexpected = vanilla.load_state_dict(ours.state_dict(), strict=True)
     assert not missing and not unexpected
     b = pre(batch([CAMERA]))
@@ -123,20 +108,7 @@ def _save_rgb_checkpoint(backbone, assets, folder, chunk=7):
     """A stand-in for smolvla_base / pi0_base: an RGB-only checkpoint with its own weights and chunk size."""
     if backbone == "smolvla":
         _, ours, _, _ = make_tiny("smolvla", [], assets)
-        inputs, outputs = features([])
-        cfg = ours.config
-        policy = SmolVLAPolicy(
-            SmolVLAConfig(
-                input_features=inputs,
-                output_features=outputs,
-                vlm_model_name=cfg.vlm_model_name,
-                resize_imgs_with_padding=cfg.resize_imgs_with_padding,
-                num_vlm_layers=cfg.num_vlm_layers,
-                chunk_size=chunk,
-                n_action_steps=chunk,
-                device="cpu",
-            )
-        )
+        policy = vanilla_smolvla(ours, chunk_size=chunk, n_action_steps=chunk, train_expert_only=True)
     else:
         _, policy, _, _ = make_tiny("pi0", [], assets, chunk_size=chunk, n_action_steps=chunk)
     with torch.no_grad():

@@ -52,3 +52,28 @@ def batch(image_keys: list[str], size: int = 64, batch_size: int = 2, seed: int 
     out["action"] = torch.rand(batch_size, CHUNK, ACTION_DIM, generator=g)
     out["task"] = ["pick up the cold can and put it in the bowl"] * batch_size
     return out
+
+
+def vanilla_smolvla(like, camera_keys=("observation.images.top",), **overrides):
+    """Plain lerobot SmolVLAPolicy with the same tiny VLM and sizes as the OmniVLA policy ``like``.
+
+    ``overrides``: SmolVLAConfig fields, e.g. chunk_size; features default to ``camera_keys`` + state.
+    """
+    from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+    from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
+
+    c = like.config
+    inputs, outputs = features([], camera_keys)
+    fields = {
+        "input_features": inputs,
+        "output_features": outputs,
+        "vlm_model_name": c.vlm_model_name,
+        "resize_imgs_with_padding": c.resize_imgs_with_padding,
+        "num_vlm_layers": c.num_vlm_layers,
+        "chunk_size": c.chunk_size,
+        "n_action_steps": c.n_action_steps,
+        "freeze_vision_encoder": c.freeze_vision_encoder,
+        "train_expert_only": c.train_expert_only,
+        "device": "cpu",
+    }
+    return SmolVLAPolicy(SmolVLAConfig(**(fields | overrides)))
