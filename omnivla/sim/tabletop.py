@@ -128,46 +128,31 @@ class TabletopSim:
 
     # ---------------------------------------------------------------------------------------------- public
     def run_episode(self, task: str, seed: int, swap_hidden: bool = False) -> Episode:
+        """The scripted expert: its keyframe trajectory fed as commands to a :class:`LiveEpisode`."""
+        live = self.start(task, seed, swap_hidden)
+        traj = self.expert_trajectory(task, seed, swap_hidden)
+        ep = Episode(INSTRUCTIONS[task], task, int(seed), live.setup.target, False, self.fps)
+        for t in range(self.episode_length):
+            live.command(traj[t])
+            frame = live.frame()
+            frame["action"] = traj[min(t + 1, self.episode_length - 1)].copy()
+            ep.frames.append(frame)
+            ep.scenes.append(live.scene)
+        ep.success = live.success
+        return ep
+
+    def start(self, task: str, seed: int, swap_hidden: bool = False) -> LiveEpisode:
+        """A new episode to step with commands (an expert's, or a policy's in closed-loop evaluation)."""
         if task not in TASKS:
             raise ValueError(f"unknown task '{task}'; tasks: {', '.join(TASKS)}")
-        setup = _SETUPS[task](np.random.default_rng([int(seed), TASKS.index(task)]), swap_hidden)
-        traj = _interpolate(setup.keyframes, setup.weights, self.episode_length)
-        objects = list(setup.objects)
-        rest_z = [o.z_top for o in objects]
-        grip_kind = GRIPPABLE[task]
-        attached: tuple[int, float, float, float] | None = None  # (index, dx, dy, grasp z)
-        manipulated: set[int] = set()
-        prev_open = traj[0, 3]
-        ep = Episode(INSTRUCTIONS[task], task, int(seed), setup.target, False, self.fps)
-        for t in range(self.episode_length):
-            g = Gripper(*(float(v) for v in traj[t]))
-            if attached is not None and g.opening > 0.5:  # release: the object rests where it is
-                i = attached[0]
-                objects[i] = objects[i].moved(z_top=rest_z[i])
-                attached = None
-            elif attached is None and g.opening <= 0.5 < prev_open:  # just closed: grasp what is below
-                i = self._grasp_candidate(objects, g, grip_kind)
-                if i is not None:
-                    attached = (i, objects[i].x - g.x, objects[i].y - g.y, g.z)
-                    manipulated.add(i)
-            if attached is not None:
-                i, dx, dy, gz = attached
-                objects[i] = objects[i].moved(x=g.x + dx, y=g.y + dy, z_top=rest_z[i] + max(0.0, g.z - gz))
-            prev_open = g.opening
-            seed_t = int(np.random.SeedSequence([int(seed), t, TASKS.index(task)]).generate_state(1)[0])
-            scene = Scene(task, tuple(objects), g, AMBIENT_C, seed_t, self.workspace)
-            frame = {
-                RGB_KEY: self.render_rgb(scene),
-                "observation.state": traj[t].copy(),
-                "action": traj[min(t + 1, self.episode_length - 1)].copy(),
-                LABELS_KEY: self.render_labels(scene),
-            }
-            for sensor in self.sensors.values():
-                frame[sensor.raw_key] = sensor.to_storage(sensor.simulate(scene))
-            ep.frames.append(frame)
-            ep.scenes.append(scene)
-        ep.success = _success(task, setup, objects, rest_z, manipulated, attached)
-        return ep
+        return LiveEpisode(self, task, int(seed), _SETUPS[task](_task_rng(task, seed), swap_hidden))
+
+    def expert_trajectory(self, task: str, seed: int, swap_hidden: bool = False) -> np.ndarray:
+        """(episode_length, 4) commanded states of the scripted expert (privileged: it knows the target)."""
+        if task not in TASKS:
+            raise ValueError(f"unknown task '{task}'; tasks: {', '.join(TASKS)}")
+        setup = _SETUPS[task](_task_rng(task, seed), swap_hidden)
+        return _interpolate(setup.keyframes, setup.weights, self.episode_length)
 
     def render_rgb(self, scene: Scene) -> np.ndarray:
         """Top-down RGB: visible objects bottom to top, then the gripper marker. Never uses hidden state."""
@@ -246,6 +231,87 @@ class TabletopSim:
             if o.name == kind and d <= best_d and g.z <= o.z_top + 0.03:
                 best, best_d = i, d
         return best
+
+
+class LiveEpisode:
+    """The simulator's state for one episode, advanced by commanded gripper states (x, y, z, opening).
+
+    Closing the gripper over a grippable candidate grasps it; opening releases it. The same state machine
+    runs the scripted expert (dataset generation) and a policy (closed-loop evaluation).
+    """
+
+    def __init__(self, sim: TabletopSim, task: str, seed: int, setup: _Setup) -> None:
+        self.sim, self.task, self.seed, self.setup = sim, task, seed, setup
+        self.objects = list(setup.objects)
+        self.rest_z = [o.z_top for o in self.objects]
+        self.attached: tuple[int, float, float, float] | None = None  # (index, dx, dy, grasp z)
+        self.manipulated: list[int] = []  # candidates in the order they were first grasped
+        self.state = np.asarray(setup.keyframes[0], dtype=np.float32)
+        self.prev_open = float(self.state[3])
+        self.t = -1
+        self.scene: Scene | None = None
+
+    def command(self, state: np.ndarray) -> None:
+        """Move the gripper to ``state`` and apply grasp/release; advances time by one step."""
+        self.t += 1
+        self.state = np.asarray(state, dtype=np.float32).copy()
+        g = Gripper(*(float(v) for v in self.state))
+        objects = self.objects
+        if self.attached is not None and g.opening > 0.5:  # release: the object rests where it is
+            i = self.attached[0]
+            objects[i] = objects[i].moved(z_top=self.rest_z[i])
+            self.attached = None
+        elif self.attached is None and g.opening <= 0.5 < self.prev_open:  # just closed: grasp what is below
+            i = self.sim._grasp_candidate(objects, g, GRIPPABLE[self.task])
+            if i is not None:
+                self.attached = (i, objects[i].x - g.x, objects[i].y - g.y, g.z)
+                if i not in self.manipulated:
+                    self.manipulated.append(i)
+        if self.attached is not None:
+            i, dx, dy, gz = self.attached
+            objects[i] = objects[i].moved(x=g.x + dx, y=g.y + dy, z_top=self.rest_z[i] + max(0.0, g.z - gz))
+        self.prev_open = g.opening
+        seed_t = int(np.random.SeedSequence([self.seed, self.t, TASKS.index(self.task)]).generate_state(1)[0])
+        self.scene = Scene(self.task, tuple(objects), g, AMBIENT_C, seed_t, self.sim.workspace)
+
+    def frame(self) -> dict[str, np.ndarray]:
+        """Dataset keys of this step (raw sensor streams in storage format), without ``action``."""
+        frame = {
+            RGB_KEY: self.sim.render_rgb(self.scene),
+            "observation.state": self.state.copy(),
+            LABELS_KEY: self.sim.render_labels(self.scene),
+        }
+        for sensor in self.sim.sensors.values():
+            frame[sensor.raw_key] = sensor.to_storage(sensor.simulate(self.scene))
+        return frame
+
+    def observation(self) -> dict[str, object]:
+        """What a robot provides at this step: RGB, native raw sensor frames, state, labels, task text."""
+        obs: dict[str, object] = {
+            RGB_KEY: self.sim.render_rgb(self.scene),
+            "observation.state": self.state.copy(),
+            LABELS_KEY: self.sim.render_labels(self.scene),
+            "task": INSTRUCTIONS[self.task],
+        }
+        for sensor in self.sim.sensors.values():
+            obs[sensor.raw_key] = sensor.simulate(self.scene)
+        return obs
+
+    @property
+    def right_object(self) -> bool:
+        """Stage 1: the first candidate grasped is the target."""
+        return bool(self.manipulated) and self.objects[self.manipulated[0]].label == self.setup.target
+
+    @property
+    def success(self) -> bool:
+        """Stage 2 (the task): exactly the target was manipulated and the task's goal reached."""
+        return _success(
+            self.task, self.setup, self.objects, self.rest_z, set(self.manipulated), self.attached
+        )
+
+
+def _task_rng(task: str, seed: int) -> np.random.Generator:
+    return np.random.default_rng([int(seed), TASKS.index(task)])
 
 
 # ------------------------------------------------------------------------------------------------- tasks
