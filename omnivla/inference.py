@@ -48,6 +48,7 @@ class OmniVLAPolicy:
         #: what the last observation needed, e.g. {"blank_sensors": ["mmwave"]}; streams of sensors the
         #: checkpoint does not use are ignored
         self.last_flags: dict[str, list[str]] = {}
+        self.last_images: dict[str, np.ndarray] = {}
 
     @classmethod
     def from_pretrained(
@@ -110,6 +111,7 @@ class OmniVLAPolicy:
         self.last_flags = {"blank_sensors": missing} if missing else {}
         task = str(observation["task"])
         images = self._images(rgb, raw, missing, task, observation) if self.pipeline.mode != "rgb" else {}
+        self.last_images = images  # what the policy saw besides the cameras (videos, debugging)
         batch: dict[str, Any] = {"task": [task]}
         for key in self.camera_keys:
             batch[key] = _to_tensor(_as_uint8_rgb(observation[key], key) if key != rgb_key else rgb)

@@ -1,0 +1,16 @@
+# `python evaluate.py checkpoint=outputs/.../policy task=thermal trials=25`
+checkpoint: ???        # a policy folder written by training (<run>/policy)
+task: thermal          # thermal | mmwave | acoustic | all | [thermal, mmwave]
+trials: 25             # the paper's 25 randomised trials per task
+seed: 1000             # trial i uses placement seed seed + i (training data uses seeds below 1000)
+max_steps: 40
+fps: 10
+videos: 3              # mp4 of the first N trials per task
+device: null           # cuda for bf16 on GPU
+missing_sensor: error  # or blank
+
+hydra:
+  run:
+    dir: outputs/eval/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,140 @@
+"""Closed-loop evaluation: the runtime loop, the paper's metrics, bad policies, and evaluate.py end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from omnivla.eval.metrics import TrialResult, markdown_table, summarize
+from omnivla.eval.rollout import ExpertActor, run_trial
+from omnivla.registry import SENSORS
+from omnivla.sim.tabletop import TASKS, TabletopSim
+from omnivla.training.callbacks import export_policy
+from omnivla.training.train import build
+from tests.conftest import ROOT, TINY_DATA, compose_config
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return TabletopSim({name: SENSORS.build(name) for name in TASKS}, image_size=(64, 64), episode_length=40)
+
+
+def test_task_score_is_half_right_object_half_manipulation():
+    trials = [
+        TrialResult("thermal", 0, 10, right_object=True, success=True),
+        TrialResult("thermal", 1, 40, right_object=True, success=False, failure="timeout after 40 steps"),
+        TrialResult("thermal", 2, 40, right_object=False, success=False, failure="timeout after 40 steps"),
+        TrialResult("mmwave", 0, 12, right_object=True, success=True),
+    ]
+    summary = summarize(trials)
+    assert summary["thermal"]["success_rate"] == pytest.approx(1 / 3)
+    assert summary["thermal"]["task_score"] == pytest.approx((1.0 + 0.5 + 0.0) / 3)
+    assert summary["thermal"]["stage1_rate"] == pytest.approx(2 / 3)
+    assert summary["thermal"]["timeouts"] == 2
+    assert summary["all"]["trials"] == 4 and summary["all"]["success_rate"] == pytest.approx(0.5)
+    assert "| thermal | 3 | 33% | 0.50 |" in markdown_table(summary)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_the_expert_through_the_runtime_loop_succeeds(task, sim):
+    results = [run_trial(ExpertActor(sim), sim, task, seed, max_steps=40) for seed in range(4)]
+    assert all(r.success and r.right_object and r.failure is None for r in results), results
+    assert all(r.clipped_actions == 0 for r in results)
+
+
+class Constant:
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def reset(self):
+        pass
+
+    def select_action(self, observation):
+        return self.action
+
+
+def test_nonfinite_actions_fail_the_trial_and_evaluation_goes_on(sim):
+    bad = run_trial(Constant([np.nan, 0, 0, 1]), sim, "thermal", 0, max_steps=10)
+    assert not bad.success and bad.nonfinite_actions == 1 and "non-finite" in bad.failure and bad.steps == 0
+    good = run_trial(ExpertActor(sim), sim, "thermal", 0, max_steps=40)
+    assert good.success
+
+
+def test_out_of_range_actions_are_clipped_and_counted_and_a_stuck_policy_times_out(sim):
+    far = run_trial(Constant([5.0, -5.0, 9.0, 3.0]), sim, "mmwave", 0, max_steps=6)
+    assert far.clipped_actions == 6 and not far.success
+    assert far.failure == "timeout after 6 steps" and not far.right_object
+
+
+@pytest.fixture(scope="module")
+def checkpoint(data_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("evalrun")
+    overrides = [f"data.dir={data_dir}", *TINY_DATA, "train.batch_size=2", "logger=csv"]
+    module, _ = build(compose_config(overrides, out))
+    return export_policy(module, out / "policy")
+
+
+def eval_cfg(checkpoint, **kw):
+    base = {
+        "checkpoint": str(checkpoint),
+        "task": "thermal",
+        "trials": 2,
+        "seed": 1000,
+        "max_steps": 5,
+        "fps": 10,
+        "videos": 1,
+        "device": None,
+        "missing_sensor": "error",
+    }
+    return OmegaConf.create(base | kw)
+
+
+def test_evaluate_writes_trials_summary_and_videos(checkpoint, tmp_path):
+    from omnivla.eval.evaluate import evaluate
+
+    summary = evaluate(eval_cfg(checkpoint), tmp_path)
+    assert summary["thermal"]["trials"] == 2
+    trials = sorted((tmp_path / "trials").glob("*.json"))
+    assert [p.name for p in trials] == ["thermal_000.json", "thermal_001.json"]
+    assert json.loads(trials[0].read_text())["seed"] == 1000
+    assert "| thermal | 2 |" in (tmp_path / "summary.md").read_text()
+    video = cv2.VideoCapture(str(tmp_path / "videos" / "thermal_000.mp4"))
+    ok, frame = video.read()
+    assert ok and frame.shape[1] == 2 * frame.shape[0]  # RGB | the thermal sensor-masked image
+    assert not (tmp_path / "videos" / "thermal_001.mp4").exists()
+
+
+def test_evaluate_refuses_unknown_tasks_and_a_checkpoint_without_the_tasks_sensor(checkpoint, tmp_path):
+    from omnivla.eval.evaluate import evaluate
+
+    with pytest.raises(ValueError, match="unknown task.*kitchen.*thermal, mmwave, acoustic"):
+        evaluate(eval_cfg(checkpoint, task="kitchen"), tmp_path)
+    with pytest.raises(ValueError, match=r"'mmwave' sensor.*\['thermal'\]"):
+        evaluate(eval_cfg(checkpoint, task="mmwave"), tmp_path)
+
+
+def test_evaluate_py_runs_from_the_command_line(checkpoint, tmp_path):
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "evaluate.py"),
+            f"checkpoint={checkpoint}",
+            "trials=1",
+            "max_steps=3",
+            "videos=0",
+            f"hydra.run.dir={tmp_path}/eval",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+        env={**__import__("os").environ, "HF_HUB_OFFLINE": "1", "PYTHONPATH": str(ROOT)},
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads((tmp_path / "eval" / "summary.json").read_text())["thermal"]["trials"] == 1
