@@ -9,6 +9,7 @@ with padding to its input resolution, as lerobot does.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -67,6 +68,12 @@ class OmniVLAPolicy:
         )
         return cls(policy, pre, post, pipeline, missing_sensor=missing_sensor)
 
+    def close(self) -> None:
+        """Stop background work (a refreshing prompter's thread); call when done with the policy."""
+        close = getattr(self.pipeline.prompter, "close", None)
+        if close is not None:
+            close()
+
     def reset(self) -> None:
         """Call between episodes: clears the action queue (and temporal state of the segmenter)."""
         self.policy.reset()
@@ -83,18 +90,20 @@ class OmniVLAPolicy:
                 f"the checkpoint was trained with sensors {expected}; the observation provides {provided} "
                 f"(missing: {missing}; set missing_sensor='blank' to act without them)"
             )
-        return {s: np.asarray(observation[RAW_KEY_PREFIX + s]) for s in expected if s not in missing}, missing
+        # native driver frames -> the stored format training saw (e.g. Lepton centikelvin -> °C) -> native
+        sensors = self.pipeline.sensors
+        raw = {
+            s: sensors[s].from_storage(sensors[s].to_storage(np.asarray(observation[RAW_KEY_PREFIX + s])))
+            for s in expected
+            if s not in missing
+        }
+        return raw, missing
 
     def _images(self, rgb: np.ndarray, raw: dict, missing: list[str], task: str, observation) -> dict:
         if not missing:
             return self.pipeline.images(rgb, raw, task, observation)
-        present = SensorPipeline(
-            sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing},
-            mode=self.pipeline.mode,
-            segmenter=self.pipeline.segmenter,
-            prompter=self.pipeline.prompter,
-            alpha=self.pipeline.alpha,
-            rgb_key=self.pipeline.rgb_key,
+        present = dataclasses.replace(  # keeps empty_mask and the rest of the checkpoint's settings
+            self.pipeline, sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing}
         )
         images = present.images(rgb, raw, task, observation) if present.sensors else {}
         for name in missing:  # blank: nothing measured, so nothing overlaid (masked) / no signal (raw)

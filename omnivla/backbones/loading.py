@@ -27,5 +27,9 @@ def load_policy(folder: str | Path, device: str | None = None):
     overrides = {"device": device} if device else {}
     policy = policy_cls.from_pretrained(str(folder), **overrides)
     # lerobot's own loader: the right batch/action converters, relative/absolute action steps reconnected
-    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(folder))
+    # the processors' device step follows the policy (a CPU-trained checkpoint evaluated on GPU, or back)
+    device_override = {"device_processor": {"device": str(policy.config.device)}}
+    pre, post = make_pre_post_processors(
+        policy.config, pretrained_path=str(folder), preprocessor_overrides=device_override
+    )
     return policy, pre, post

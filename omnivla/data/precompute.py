@@ -308,7 +308,12 @@ def precompute(
     episodes = list(range(dataset.meta.total_episodes)) if episodes is None else sorted(set(episodes))
     parts_dir = out.with_name(out.name + ".parts")
     parts_dir.mkdir(parents=True, exist_ok=True)
-    (parts_dir / "fingerprint").write_text(fingerprint)
+    stamp = parts_dir / "fingerprint"
+    if stamp.exists() and stamp.read_text().strip() != fingerprint:  # --out reused with other settings
+        log.warning("%s holds episodes precomputed with other settings; starting over", parts_dir)
+        shutil.rmtree(parts_dir)
+        parts_dir.mkdir(parents=True)
+    stamp.write_text(fingerprint)
     parts = {ep: parts_dir / f"episode_{ep:06d}.npz" for ep in episodes}
     for stale in parts_dir.glob("*.partial"):  # an interrupted episode: never read, redone
         stale.unlink()

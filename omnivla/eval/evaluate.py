@@ -55,17 +55,19 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     sensors = {name: SENSORS.build(name) for name in TASKS}  # the synthetic rig; the policy reads its own
     sim = TabletopSim(sensors, image_size=(h, w), episode_length=max(cfg.max_steps, 2), fps=cfg.fps)
     results = []
-    with tqdm(total=len(tasks) * cfg.trials, desc="trials", unit="trial") as bar:
-        for task in tasks:
-            for i in range(cfg.trials):
-                seed = cfg.seed + i
-                video = out_dir / "videos" / f"{task}_{i:03d}.mp4" if i < cfg.videos else None
-                result = run_trial(policy, sim, task, seed, cfg.max_steps, video=video)
-                results.append(result)
-                trial_file = out_dir / "trials" / f"{task}_{i:03d}.json"
-                trial_file.parent.mkdir(parents=True, exist_ok=True)
-                trial_file.write_text(json.dumps(result.to_json(), indent=2))
-                bar.update()
+    try:
+        with tqdm(total=len(tasks) * cfg.trials, desc="trials", unit="trial") as bar:
+            for task in tasks:
+                for i in range(cfg.trials):
+                    video = out_dir / "videos" / f"{task}_{i:03d}.mp4" if i < cfg.videos else None
+                    result = run_trial(policy, sim, task, cfg.seed + i, cfg.max_steps, video=video)
+                    results.append(result)
+                    trial_file = out_dir / "trials" / f"{task}_{i:03d}.json"
+                    trial_file.parent.mkdir(parents=True, exist_ok=True)
+                    trial_file.write_text(json.dumps(result.to_json(), indent=2))
+                    bar.update()
+    finally:
+        policy.close()  # a refreshing prompter's thread
     summary = summarize(results)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     table = markdown_table(summary)

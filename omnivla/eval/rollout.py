@@ -102,8 +102,10 @@ def write_video(path: str | Path, frames: list[np.ndarray], fps: int, scale: int
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w * scale, h * scale))
     if not writer.isOpened():
         raise OSError(f"cannot write video {path} (OpenCV has no mp4v encoder here)")
-    for frame in frames:
-        big = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
-        writer.write(cv2.cvtColor(big, cv2.COLOR_RGB2BGR))
-    writer.release()
+    try:
+        for frame in frames:
+            big = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+            writer.write(cv2.cvtColor(big, cv2.COLOR_RGB2BGR))
+    finally:
+        writer.release()
     return path

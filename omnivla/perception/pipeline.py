@@ -31,6 +31,20 @@ def precomputed_key(sensor: str, mode: str) -> str:
     return f"{PRECOMPUTED_PREFIX}{sensor}.{mode}"
 
 
+def resolved_sensor_config(sensor_cfg, sensors: Mapping[str, SensorPlugin]) -> dict[str, Any]:
+    """The sensor config with calibration files replaced by their contents.
+
+    Fingerprints and checkpoints then change when a calibration file's numbers do, and a checkpoint alone
+    rebuilds the pipeline it was trained with.
+    """
+    spec = _plain(sensor_cfg) or {}
+    for name, sensor in sensors.items():
+        calibration = getattr(sensor, "calibration", None)
+        if hasattr(calibration, "to_dict") and isinstance(spec.get(name), dict):
+            spec[name]["calibration"] = calibration.to_dict()
+    return spec
+
+
 def build_plugin(registry, option: Mapping[str, Any], where: str):
     """Build a plugin from a config option ``{plugin: name, **params}``; ``where`` names the config key."""
     params = dict(option)
@@ -77,7 +91,7 @@ class SensorPipeline:
             for name, option in (sensor_cfg or {}).items()
         }
         spec = {
-            "sensor": _plain(sensor_cfg),
+            "sensor": resolved_sensor_config(sensor_cfg, sensors),
             "alpha": _plain(representation_cfg.get("alpha", 1.0)),
             "empty_mask": representation_cfg.get("empty_mask", "rgb"),
             "segmenter": _plain(segmenter_cfg),

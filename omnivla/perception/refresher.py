@@ -34,7 +34,8 @@ class PhraseRefresher:
         self.period_s = float(period_s)
         self.default = list(default or ["object"])
         self._sensors = list(dict.fromkeys(sensors))
-        self._phrases = {k: list(v) for k, v in (initial or {}).items()}
+        self._initial = {k: list(v) for k, v in (initial or {}).items()}
+        self._phrases = {k: list(v) for k, v in self._initial.items()}
         self._lock = threading.Lock()
         self._generation = 0
         self._wake = threading.Event()
@@ -49,8 +50,9 @@ class PhraseRefresher:
     # ---- caller side (never blocks) ---------------------------------------------------------------
     def current(self, sensor: str) -> list[str]:
         with self._lock:
-            if sensor not in self._sensors:
+            if sensor not in self._sensors:  # first asked now: refresh it without waiting a period
                 self._sensors.append(sensor)
+                self._wake.set()
             return list(self._phrases.get(sensor, self.default))
 
     def update_frame(self, rgb: np.ndarray | None) -> None:
@@ -68,6 +70,7 @@ class PhraseRefresher:
             self._generation += 1
             generation = self._generation
             self._task, self._rgb = task, rgb
+            self._phrases = {k: list(v) for k, v in self._initial.items()}  # never the last task's phrases
         self._stop.clear()
         self._wake.set()  # an idle older worker wakes up, sees the new generation and exits
         self._wake = threading.Event()

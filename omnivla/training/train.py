@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from omnivla.backbones.base import format_parameter_report, parameter_report
 from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
-from omnivla.perception.pipeline import SensorPipeline, build_plugin
+from omnivla.perception.pipeline import SensorPipeline, build_plugin, resolved_sensor_config
 from omnivla.registry import BACKBONES
 from omnivla.training.callbacks import ExportPolicy, PlotMetrics, PreviewImages
 from omnivla.training.module import OmniVLAModule
@@ -121,11 +121,11 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     inputs, outputs = policy_features(datamodule.meta, pipeline)
     pipeline_cfg = OmegaConf.to_container(
         OmegaConf.create(
-            {k: cfg[k] for k in ("sensor", "representation", "segmenter", "prompter")}
-            | {"rgb_key": cfg.data.rgb_key}
+            {k: cfg[k] for k in ("representation", "segmenter", "prompter")} | {"rgb_key": cfg.data.rgb_key}
         ),
         resolve=True,
     )
+    pipeline_cfg["sensor"] = resolved_sensor_config(cfg.sensor, pipeline.sensors)
     config = backbone.make_config(
         inputs, outputs, pipeline.sensor_image_keys, pipeline_cfg, policy_device(cfg.trainer)
     )

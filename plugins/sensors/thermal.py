@@ -19,7 +19,7 @@ from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
 from omnivla.sensors.boards import load_board
 from omnivla.sensors.calibration import apply_calibration, load_calibration
 from omnivla.sensors.colormaps import FixedColormap
-from omnivla.sensors.thermal_formats import CONVERTERS, to_celsius
+from omnivla.sensors.thermal_formats import CONVERTERS, celsius_to_lepton35, to_celsius
 from omnivla.sensors.thermal_model import render
 from omnivla.sim.scene import Scene, pinhole_table_points
 
@@ -85,6 +85,17 @@ class ThermalCamera(SensorPlugin):
         kw = {"telemetry_rows": self.telemetry_rows} if self.input_format == "lepton35_centikelvin" else {}
         return to_celsius(native, self.input_format, **kw)
 
+    def to_storage(self, raw: np.ndarray) -> np.ndarray:
+        """Datasets store the °C raster of DESIGN.md, whatever the camera's native format."""
+        return self.convert(raw)
+
+    def _to_native(self, celsius: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`convert` for the forward model (Lepton: centikelvin with zeroed telemetry)."""
+        if self.input_format != "lepton35_centikelvin":
+            return celsius
+        native = celsius_to_lepton35(celsius)
+        return np.vstack([native, np.zeros((self.telemetry_rows, native.shape[1]), native.dtype)])
+
     def preprocess(self, raw: np.ndarray) -> SensorMap:
         """NaN/Inf pixels (dead pixels, dropped packets) become the frame's finite median, flag "nonfinite".
 
@@ -122,7 +133,7 @@ class ThermalCamera(SensorPlugin):
         wx, wy = self._sim_points
         objs = scene.by_height()
         rng = np.random.default_rng([scene.noise_seed, zlib.crc32(b"thermal")])
-        return render(
+        celsius = render(
             (self.rows, self.cols),
             [o.contains(wx, wy) for o in objs],
             [scene.ambient_c if o.temperature_c is None else o.temperature_c for o in objs],
@@ -133,3 +144,4 @@ class ThermalCamera(SensorPlugin):
             netd_c=self.noise_c,
             rng=rng,
         )
+        return self._to_native(celsius)  # what the camera's driver would give

@@ -103,6 +103,3 @@ class Pi0Backbone(BackbonePlugin):
         from .modeling import make_omnivla_pi0_processors
 
         return make_omnivla_pi0_processors(config, dataset_stats=dataset_stats)
-
-
-__all__ = ["GemmaConfig", "get_gemma_config"]

@@ -239,7 +239,7 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
         return loss, info
 
     @classmethod
-    def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = False, **kwargs):
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = True, **kwargs):
         """Load lerobot Pi0 weights (e.g. pi0_base) or an OmniVLA-Pi0 checkpoint, loudly.
 
         lerobot's PI0Policy.from_pretrained loads with strict=True and, on any error (such as the sensor
