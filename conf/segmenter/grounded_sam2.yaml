@@ -4,8 +4,8 @@
 plugin: grounded_sam2
 detector: tiny
 sam: tiny
-box_threshold: 0.35
-text_threshold: 0.25
+box_threshold: 0.35    # a box is kept when its best phrase token reaches this
+text_threshold: 0.25   # ... and every token of that phrase reaches this (the whole phrase, not one word)
 nms_iou: 0.5
 max_objects: 5
 min_region_px: 0      # drop mask regions smaller than this (pixels)

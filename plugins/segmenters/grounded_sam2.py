@@ -175,9 +175,7 @@ class GroundedSAM2Segmenter(Segmenter):
             if not spans:
                 result.append([])
                 continue
-            per_phrase = torch.stack([probs[b][:, s].max(dim=1).values for s in spans], dim=1)  # (Q, P)
-            score, which = per_phrase.max(dim=1)
-            keep = (score >= self.box_threshold) & (score >= self.text_threshold)
+            score, which, keep = phrase_scores(probs[b], spans, self.box_threshold, self.text_threshold)
             h, w = rgb.shape[:2]
             cx, cy, bw, bh = boxes[b].unbind(-1)
             xyxy = torch.stack(
@@ -285,6 +283,21 @@ class GroundedSAM2Segmenter(Segmenter):
         stream = str(((observations or [None])[0] or {}).get("omnivla.sensor", "default"))
         objects = self.segment_objects(rgbs, phrases, stream)
         return [self._union(rgb, objs) for rgb, objs in zip(rgbs, objects, strict=True)]
+
+
+def phrase_scores(probs, spans, box_threshold: float, text_threshold: float):
+    """Per query box: (score, phrase index, keep) from token probabilities (Q, T).
+
+    As in Grounding DINO's post-processing, ``text_threshold`` decides which text a box stands for: a box
+    matches a phrase only when every token of the phrase passes it (the whole phrase is recognised, not
+    one word of it); ``box_threshold`` then applies to the phrase's best token.
+    """
+    import torch
+
+    best = torch.stack([probs[:, s].max(dim=1).values for s in spans], dim=1)  # (Q, P)
+    whole = torch.stack([probs[:, s].min(dim=1).values for s in spans], dim=1) >= text_threshold
+    score, which = best.masked_fill(~whole, 0.0).max(dim=1)
+    return score, which, (score >= box_threshold) & whole.any(dim=1)
 
 
 def _phrase_token_spans(tokenizer, text: str, phrases: Sequence[str], max_len: int) -> list[list[int]]:

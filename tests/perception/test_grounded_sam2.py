@@ -139,3 +139,18 @@ def test_pickles_without_models_and_fingerprint_ignores_speed_settings(tiny):
     assert clone._models is None
     assert build(tiny, batch_size=2, device="cpu").fingerprint() == seg.fingerprint()
     assert build(tiny, box_threshold=0.5).fingerprint() != seg.fingerprint()
+
+
+def test_text_threshold_requires_the_whole_phrase():
+    import torch
+
+    from omnivla_plugins.segmenters.grounded_sam2 import phrase_scores
+
+    # 2 query boxes x 4 tokens: phrase 0 = tokens 0-1 ("drink can"), phrase 1 = token 3 ("bowl")
+    probs = torch.tensor([[0.9, 0.1, 0.0, 0.2], [0.6, 0.5, 0.0, 0.7]])
+    spans = [[0, 1], [3]]
+    score, which, keep = phrase_scores(probs, spans, box_threshold=0.35, text_threshold=0.25)
+    assert keep.tolist() == [False, True]  # box 0 recognised only "drink"; box 1 both words, and "bowl"
+    assert which[1].item() == 1 and score[1].item() == pytest.approx(0.7)
+    _, which, keep = phrase_scores(probs, spans, box_threshold=0.35, text_threshold=0.05)
+    assert keep.tolist() == [True, True] and which[0].item() == 0
