@@ -12,7 +12,6 @@ import dataclasses
 import logging
 import os
 from abc import ABC, abstractmethod
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -182,9 +181,3 @@ class BackbonePlugin(ABC):
         if config.pretrained_path:
             return cls.from_pretrained(str(config.pretrained_path), config=config)
         return cls(config)
-
-
-def ensure_dir(path: str | Path) -> Path:
-    p = Path(path).expanduser()
-    p.mkdir(parents=True, exist_ok=True)
-    return p

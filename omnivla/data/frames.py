@@ -28,10 +28,9 @@ class ChunkedFrames(Dataset):
         self.rows = dataset.hf_dataset.with_format("numpy")
         self.camera_keys = list(self.meta.camera_keys)
         self.deltas = np.arange(chunk_size)
-        index = np.asarray(dataset.hf_dataset.data.column("index").to_numpy())
         episode = np.asarray(dataset.hf_dataset.data.column("episode_index").to_numpy())
         actions = np.stack(dataset.hf_dataset.select_columns(["action"]).with_format("numpy")["action"])
-        self._relative = {int(a): r for r, a in enumerate(index)}
+        self._tasks = list(self.meta.tasks.index)  # task_index -> text, without a pandas lookup per item
         self._actions = torch.from_numpy(actions.astype(np.float32))
         self._bounds = {
             int(e): (
@@ -56,7 +55,8 @@ class ChunkedFrames(Dataset):
                 item[key] = torch.from_numpy(np.array(value)).permute(2, 0, 1).float().div_(255.0)
             else:
                 item[key] = torch.from_numpy(np.array(value))
-        item["action"] = self._actions[[self._relative[int(q)] for q in query]]
+        # an episode's rows are contiguous, so frame abs_idx + d is row idx + d
+        item["action"] = self._actions[int(idx) + (query - abs_idx)]
         item["action_is_pad"] = torch.from_numpy((wanted < start) | (wanted >= end))
-        item["task"] = self.meta.tasks.iloc[int(row["task_index"])].name
+        item["task"] = self._tasks[int(row["task_index"])]
         return item
