@@ -3,11 +3,14 @@ checkpoint: ???        # a policy folder written by training (<run>/policy)
 task: thermal          # thermal | mmwave | acoustic | all | [thermal, mmwave]
 trials: 25             # the paper's 25 randomised trials per task
 seed: 1000             # trial i uses placement seed seed + i (training data uses seeds below 1000)
-max_steps: 40
+max_steps: null        # null: 40 on the tabletop, 80 on mujoco
 fps: 10
 videos: 3              # mp4 of the first N trials per task
 device: null           # cuda for bf16 on GPU
 missing_sensor: error  # or blank
+sim: tabletop          # tabletop (lightweight, fast) | mujoco (the SO-101 benchmark)
+shift: null            # mujoco only: drink | foam | towel (the paper's generalisation study)
+prompt_refresh_s: null # e.g. 2.0: the checkpoint's prompter runs in a background thread, as on the robot
 
 hydra:
   run:

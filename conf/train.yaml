@@ -9,13 +9,21 @@ defaults:
   - trainer: cpu
   - logger: default
   - preset: tiny
+  - _self_
+  # after _self_, so an experiment can set this file's keys too (eval, init_from, run_name, seed)
   - experiment: null
   - override hydra/job_logging: default
-  - _self_
 
 seed: 0
 # Resume a run: ckpt_path=outputs/.../checkpoints/last.ckpt
 ckpt_path: null
+# Closed-loop evaluation after training, into <run>/eval/ (summary.json): null (none, the default) or a dict
+# of conf/evaluate.yaml keys, e.g. eval='{task: auto, trials: 25}'. task: auto (the default here) = the run's
+# sensors; the checkpoint is the run's own policy. conf/experiment/ sets it for the paper's protocols.
+eval: null
+# Start from the weights of an exported policy folder (<run>/policy), e.g. Table III's pretrained OmniVLA.
+# The architecture is this run's (backbone, sensors, preset) and must match the folder's tensor by tensor.
+init_from: null
 run_name: ${hydra:runtime.choices.backbone}-${hydra:runtime.choices.sensor}-${hydra:runtime.choices.representation}
 
 hydra:

@@ -138,3 +138,30 @@ def test_evaluate_py_runs_from_the_command_line(checkpoint, tmp_path):
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert json.loads((tmp_path / "eval" / "summary.json").read_text())["thermal"]["trials"] == 1
+
+
+def test_evaluate_refreshes_prompts_in_the_background_then_stops(checkpoint, tmp_path, monkeypatch):
+    """prompt_refresh_s: the rollouts' phrases come from a background thread that evaluation shuts down."""
+    from omnivla.eval import evaluate as ev
+
+    wrappers, threads = [], []
+    real_refresh = ev.refresh_prompts
+
+    def spy(policy, period_s):
+        real_refresh(policy, period_s)
+        wrappers.append(policy.pipeline.prompter)
+        real_start = policy.pipeline.prompter.refresher.start
+
+        def start(task, rgb=None):
+            real_start(task, rgb)
+            threads.append(policy.pipeline.prompter.refresher._thread)
+
+        policy.pipeline.prompter.refresher.start = start
+
+    monkeypatch.setattr(ev, "refresh_prompts", spy)
+    summary = ev.evaluate(eval_cfg(checkpoint, prompt_refresh_s=0.01), tmp_path)
+    assert summary["thermal"]["trials"] == 2
+    (wrapper,) = wrappers
+    assert type(wrapper).__name__ == "RefreshingPrompter"
+    assert threads and all(not t.is_alive() for t in threads)  # started during rollouts, stopped at the end
+    assert wrapper.refresher._thread is None

@@ -1,5 +1,7 @@
 # @package _global_
-# Table II of the paper: `python train.py -m experiment=ablation_backbone`
+# Quick variant of Table II: both backbones on the default sensor, no evaluation (add
+# eval='{task: auto, trials: 25}'). The paper's protocol is experiment=table2_backbone.
+#   python train.py -m experiment=ablation_backbone
 experiment_name: ablation_backbone
 hydra:
   mode: MULTIRUN

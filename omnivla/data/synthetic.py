@@ -12,6 +12,7 @@ import hashlib
 import json
 import logging
 import shutil
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -40,8 +41,13 @@ class SyntheticSpec:
     sensor_params: dict[str, dict] = field(default_factory=dict)
 
     def fingerprint(self) -> str:
-        blob = json.dumps(asdict(self), sort_keys=True, default=list)
-        return hashlib.sha1(blob.encode()).hexdigest()[:10]
+        return spec_fingerprint(self)
+
+
+def spec_fingerprint(spec) -> str:
+    """Short hash of every field of a generation spec (a dataclass): the dataset folder's name tag."""
+    blob = json.dumps(asdict(spec), sort_keys=True, default=list)
+    return hashlib.sha1(blob.encode()).hexdigest()[:10]
 
 
 def episode_seed(spec: SyntheticSpec, repeat: int, task: str) -> int:
@@ -95,19 +101,30 @@ def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
 
 def ensure_synthetic_dataset(spec: SyntheticSpec, data_dir: str | Path) -> tuple[str, Path]:
     """(repo_id, root) of the dataset for ``spec``, generating it on first use."""
-    tag = spec.fingerprint()
-    repo_id = f"omnivla/synthetic_tabletop_{tag}"
-    root = Path(data_dir).expanduser().resolve() / f"synthetic_tabletop_{tag}"
+    return ensure_generated(
+        "synthetic_tabletop", spec.fingerprint(), data_dir, lambda tmp, rid: generate(spec, tmp, rid)
+    )
+
+
+def ensure_generated(
+    name: str, tag: str, data_dir: str | Path, write: Callable[[Path, str], object]
+) -> tuple[str, Path]:
+    """(repo_id, root) of ``data_dir/<name>_<tag>``, written once by ``write(tmp_root, repo_id)``.
+
+    One writer at a time (DDP ranks and parallel jobs all start here; the others wait, then reuse it); the
+    dataset is written aside and renamed when complete, so an interrupted run leaves nothing a reader uses.
+    """
+    repo_id = f"omnivla/{name}_{tag}"
+    root = Path(data_dir).expanduser().resolve() / f"{name}_{tag}"
     if (root / "meta" / "info.json").exists():
         return repo_id, root
     root.parent.mkdir(parents=True, exist_ok=True)
-    # One writer at a time: DDP ranks and parallel jobs all start here; the others wait, then reuse it.
     with open(root.with_name(root.name + ".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (root / "meta" / "info.json").exists():
             tmp = root.with_name(root.name + ".partial")
             shutil.rmtree(tmp, ignore_errors=True)
-            log.info("generating the synthetic tabletop dataset into %s", root)
-            generate(spec, tmp, repo_id)
+            log.info("generating %s into %s", name, root)
+            write(tmp, repo_id)
             tmp.rename(root)
     return repo_id, root

@@ -2,7 +2,8 @@
 
 Randomised placements (one seed per trial), the paper's metrics, a JSON per trial, a summary table
 (``summary.md``, ``summary.json``) and the first ``videos`` rollouts as mp4 (RGB | the policy's sensor
-images). Runs on the lightweight synthetic tabletop; every sensor is simulated by its forward model.
+images). ``sim=tabletop`` (default) runs the lightweight synthetic tabletop, ``sim=mujoco`` the MuJoCo SO-101
+benchmark (with ``shift=drink|foam|towel``); every sensor is simulated by its forward model.
 """
 
 from __future__ import annotations
@@ -23,12 +24,20 @@ from omnivla.sim.tabletop import TASKS, TabletopSim
 log = logging.getLogger(__name__)
 
 
-def task_list(task: Any) -> list[str]:
+SIMS = ("tabletop", "mujoco")
+#: tasks per simulator; ``all`` means the three sensor tasks
+SIM_TASKS = {"tabletop": TASKS, "mujoco": (*TASKS, "pick_place")}
+#: default episode length per simulator when ``max_steps`` is null
+DEFAULT_STEPS = {"tabletop": 40, "mujoco": 80}
+
+
+def task_list(task: Any, sim: str = "tabletop") -> list[str]:
+    known = SIM_TASKS[sim]
     tasks = list(task) if isinstance(task, list | tuple | ListConfig) else [str(task)]
     tasks = list(TASKS) if tasks == ["all"] else tasks
-    unknown = [t for t in tasks if t not in TASKS]
+    unknown = [t for t in tasks if t not in known]
     if unknown:
-        raise ValueError(f"unknown task(s) {unknown}; tasks: {', '.join(TASKS)} (or all)")
+        raise ValueError(f"unknown task(s) {unknown} for sim={sim}; tasks: {', '.join(known)} (or all)")
     return tasks
 
 
@@ -38,29 +47,76 @@ def check_sensors(policy, tasks: list[str]) -> None:
         return
     have = sorted(policy.pipeline.sensors)
     for task in tasks:
-        if task not in have:  # the task is named after the sensor it needs
+        if (
+            task in TASKS and task not in have
+        ):  # pick_place needs no sensor  # the task is named after the sensor it needs
             raise ValueError(f"task '{task}' needs the '{task}' sensor; the checkpoint's sensors are {have}")
+
+
+def make_sim(name: str, policy, max_steps: int, fps: int, shift: str | None):
+    """The simulator at the policy's image size (and, for MuJoCo, with the cameras the policy reads)."""
+    _, h, w = policy.policy.config.input_features[policy.pipeline.rgb_key].shape
+    sensors = {name: SENSORS.build(name) for name in TASKS}  # the simulated rig; the policy reads its own
+    if name == "tabletop":
+        return TabletopSim(sensors, image_size=(h, w), episode_length=max(max_steps, 2), fps=fps)
+    from omnivla.sim.mujoco.env import CAMERAS, MujocoSim, camera_key
+
+    features = policy.policy.config.input_features
+    cameras = [c for c in CAMERAS if camera_key(c) in features]
+    rgb = policy.pipeline.rgb_key
+    cameras.sort(key=lambda c: camera_key(c) != rgb)  # the sensors' calibration camera first
+    if not cameras:
+        raise ValueError(f"sim=mujoco: the checkpoint reads none of the cameras {list(CAMERAS)}")
+    return MujocoSim(sensors, (h, w), max(max_steps, 10), fps, cameras=tuple(cameras), shift=shift)
+
+
+def refresh_prompts(policy, period_s: float) -> None:
+    """Ask the checkpoint's prompter in a background thread every ``period_s`` during rollouts, as on the
+    robot: the control loop never waits for it and uses the last good phrases (stopped by ``policy.close()``)
+    """
+    from omnivla_plugins.prompters.refreshing import RefreshingPrompter
+
+    if not isinstance(policy.pipeline.prompter, RefreshingPrompter):
+        policy.pipeline.prompter = RefreshingPrompter(policy.pipeline.prompter, period_s=period_s)
+
+
+def check_action_space(policy, sim, sim_name: str) -> None:
+    """A policy trained on one simulator's actions cannot drive another's (gripper xyz vs joint targets)."""
+    want = sim.action_bounds()[0].shape[0] if hasattr(sim, "action_bounds") else 4
+    have = policy.policy.config.output_features["action"].shape[0]
+    if have != want:
+        raise ValueError(
+            f"the checkpoint's action has {have} dimensions, sim={sim_name} takes {want}; evaluate a "
+            f"checkpoint trained on {'data=mujoco' if sim_name == 'mujoco' else 'the tabletop'} data"
+        )
 
 
 def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     from omnivla.inference import OmniVLAPolicy
 
     out_dir = Path(out_dir)
-    tasks = task_list(cfg.task)
+    sim_name = cfg.get("sim") or "tabletop"
+    if sim_name not in SIMS:
+        raise ValueError(f"sim: unknown '{sim_name}'; choose from {', '.join(SIMS)}")
+    if cfg.get("shift") and sim_name != "mujoco":
+        raise ValueError(f"shift={cfg.shift} needs sim=mujoco (the tabletop has no shifted scenes)")
+    tasks = task_list(cfg.task, sim_name)
+    max_steps = int(cfg.max_steps or DEFAULT_STEPS[sim_name])
     policy = OmniVLAPolicy.from_pretrained(
         cfg.checkpoint, device=cfg.get("device"), missing_sensor=cfg.missing_sensor
     )
     check_sensors(policy, tasks)
-    _, h, w = policy.policy.config.input_features[policy.pipeline.rgb_key].shape
-    sensors = {name: SENSORS.build(name) for name in TASKS}  # the synthetic rig; the policy reads its own
-    sim = TabletopSim(sensors, image_size=(h, w), episode_length=max(cfg.max_steps, 2), fps=cfg.fps)
+    if cfg.get("prompt_refresh_s"):
+        refresh_prompts(policy, float(cfg.prompt_refresh_s))
+    sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"))
+    check_action_space(policy, sim, sim_name)
     results = []
     try:
         with tqdm(total=len(tasks) * cfg.trials, desc="trials", unit="trial") as bar:
             for task in tasks:
                 for i in range(cfg.trials):
                     video = out_dir / "videos" / f"{task}_{i:03d}.mp4" if i < cfg.videos else None
-                    result = run_trial(policy, sim, task, cfg.seed + i, cfg.max_steps, video=video)
+                    result = run_trial(policy, sim, task, cfg.seed + i, max_steps, video=video)
                     results.append(result)
                     trial_file = out_dir / "trials" / f"{task}_{i:03d}.json"
                     trial_file.parent.mkdir(parents=True, exist_ok=True)

@@ -1,8 +1,9 @@
 """The runtime loop: observation -> policy -> action -> execution, the same for simulation and a robot.
 
 An actor is anything with ``reset()`` and ``select_action(observation) -> (action_dim,)`` —
-:class:`omnivla.inference.OmniVLAPolicy`, or :class:`ExpertActor` for checks. Actions are absolute gripper
-commands (x, y, z, opening); out-of-range ones are clipped and counted, a non-finite one fails the trial.
+:class:`omnivla.inference.OmniVLAPolicy`, or :class:`ExpertActor` for checks. Actions are absolute
+commands in the simulator's own space (the tabletop: gripper x, y, z, opening; MuJoCo SO-101: joint targets
+in degrees and gripper percent); out-of-range ones are clipped and counted, a non-finite one fails the trial.
 """
 
 from __future__ import annotations
@@ -46,7 +47,10 @@ class ExpertActor:
         return self._traj[min(self._t, len(self._traj) - 1)]
 
 
-def action_bounds(sim: TabletopSim) -> tuple[np.ndarray, np.ndarray]:
+def action_bounds(sim) -> tuple[np.ndarray, np.ndarray]:
+    """The simulator's action box (its own ``action_bounds()``, else the tabletop's gripper box)."""
+    if hasattr(sim, "action_bounds"):
+        return sim.action_bounds()
     w = sim.workspace
     return (
         np.array([w.xmin, w.ymin, Z_RANGE[0], 0.0], np.float32),
@@ -59,10 +63,19 @@ def run_trial(
 ) -> TrialResult:
     """One closed-loop trial; ``video``: an mp4 path for RGB | the policy's sensor images side by side."""
     live = sim.start(task, seed)
+    try:
+        return _run(actor, sim, live, task, seed, max_steps, video)
+    finally:
+        if hasattr(live, "close"):  # MuJoCo's renderers
+            live.close()
+
+
+def _run(actor, sim, live, task: str, seed: int, max_steps: int, video) -> TrialResult:
     if hasattr(actor, "start_episode"):
         actor.start_episode(task, seed)
     actor.reset()
     low, high = action_bounds(sim)
+    rgb_key = getattr(sim, "rgb_key", RGB_KEY)
     result = TrialResult(task=task, seed=seed, steps=0, right_object=False, success=False)
     frames: list[np.ndarray] = []
     live.command(live.state)  # the episode's first observation, at the home pose
@@ -70,8 +83,8 @@ def run_trial(
         observation = live.observation()
         action = np.asarray(actor.select_action(observation), dtype=np.float32).reshape(-1)
         if video is not None:
-            frames.append(_video_frame(observation[RGB_KEY], getattr(actor, "last_images", {})))
-        if action.shape != (4,) or not np.isfinite(action).all():
+            frames.append(_video_frame(observation[rgb_key], getattr(actor, "last_images", {})))
+        if action.shape != low.shape or not np.isfinite(action).all():
             result.nonfinite_actions += 1
             result.failure = f"non-finite or malformed action at step {step}: {action.tolist()}"
             break

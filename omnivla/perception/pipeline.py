@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,6 +18,7 @@ import torch
 
 from omnivla.perception.fallback import EmptyMaskPolicy
 from omnivla.perception.representation import MODES, compose
+from omnivla.perception.roi import FrameMaps, LazyObservation, SensorFrame, compose_masked
 from omnivla.perception.segmenter import ALIGNED_KEY, SENSOR_NAME_KEY, Prompter, Segmenter, check_mask
 from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS
 from omnivla.sensors.base import SensorPlugin
@@ -55,10 +56,14 @@ def build_plugin(registry, option: Mapping[str, Any], where: str):
 
 @dataclass
 class Rendered:
-    """Everything one frame produces: calibrated maps, sensor images, masks and the policy's images."""
+    """Everything one frame produces: calibrated maps, sensor images, masks and the policy's images.
 
-    aligned: dict[str, np.ndarray]
-    raw: dict[str, np.ndarray]
+    ``aligned`` and ``raw`` are read-only mappings; rendered with ``full_maps=False`` their full-frame
+    arrays are computed on first lookup (``masked`` needed them only inside each mask's bounding box).
+    """
+
+    aligned: Mapping[str, np.ndarray]
+    raw: Mapping[str, np.ndarray]
     masks: dict[str, np.ndarray]
     masked: dict[str, np.ndarray]
     phrases: dict[str, list[str]]
@@ -140,44 +145,62 @@ class SensorPipeline:
         tasks: Sequence[str],
         observations: Sequence[Mapping | None] | None = None,
         masks: bool = True,
+        full_maps: bool = True,
     ) -> list[Rendered]:
-        """Frames of one episode in order; the segmenter sees all frames of a sensor in one batch."""
+        """Frames of one episode in order; the segmenter sees all frames of a sensor in one batch.
+
+        ``full_maps`` computes every sensor's full calibrated map and image up front (previews, precompute
+        read them). Without it, eq. 3 calibrates and colours only inside each mask's bounding box (the same
+        pixels, see :mod:`omnivla.perception.roi`), and ``Rendered.aligned`` / ``.raw`` are computed if
+        looked up.
+        """
         observations = list(observations or [None] * len(rgbs))
-        out = []
+        frames = []
         for rgb, raw in zip(rgbs, raws, strict=True):
             hw = rgb.shape[:2]
-            aligned = {n: s.calibrate(s.preprocess(raw[n]), hw) for n, s in self.sensors.items()}
-            images = {n: s.colormap(aligned[n]) for n, s in self.sensors.items()}
-            out.append(Rendered(aligned, images, {}, {}, {}))
+            f = {n: SensorFrame(s, s.preprocess(raw[n]), hw) for n, s in self.sensors.items()}
+            if full_maps:
+                for frame in f.values():
+                    frame.image  # noqa: B018  (computes and keeps the calibrated map and the image)
+            frames.append(f)
+        out = [Rendered(FrameMaps(f, "aligned"), FrameMaps(f, "image"), {}, {}, {}) for f in frames]
         if not masks:
             return out
         for name in self.sensors:
             phrases = [self.prompter.phrases(t, rgb, name) for t, rgb in zip(tasks, rgbs, strict=True)]
             views = [
-                {**(o or {}), SENSOR_NAME_KEY: name, ALIGNED_KEY: r.aligned[name]}
-                for o, r in zip(observations, out, strict=True)
+                LazyObservation({**(o or {}), SENSOR_NAME_KEY: name}, ALIGNED_KEY, _aligned_of(f[name]))
+                for o, f in zip(observations, frames, strict=True)
             ]
             found = self.segmenter.segment_batch(list(rgbs), phrases, views)
             for rgb, r, p, m in zip(rgbs, out, phrases, found, strict=True):
                 m = check_mask(m, rgb.shape[:2], self.segmenter.registry_name)
                 r.masks[name] = self.fallback.apply(name, m, p)
                 r.phrases[name] = p
-        for rgb, r in zip(rgbs, out, strict=True):
-            r.masked = compose("masked", rgb, r.raw, r.masks, self.alpha)
+        for rgb, r, f in zip(rgbs, out, frames, strict=True):
+            r.masked = compose_masked(rgb, f, r.masks, self.alpha)
         return out
 
     def render(
-        self, rgb: np.ndarray, raw: Mapping[str, np.ndarray], task: str, observation: Mapping | None = None
+        self,
+        rgb: np.ndarray,
+        raw: Mapping[str, np.ndarray],
+        task: str,
+        observation: Mapping | None = None,
+        full_maps: bool = True,
     ) -> Rendered:
-        return self.render_batch([rgb], [raw], [task], [observation], masks=self.mode == "masked")[0]
+        masks = self.mode == "masked"
+        return self.render_batch([rgb], [raw], [task], [observation], masks=masks, full_maps=full_maps)[0]
 
     def images(
         self, rgb: np.ndarray, raw: Mapping[str, np.ndarray], task: str, observation: Mapping | None = None
     ) -> dict[str, np.ndarray]:
-        """uint8 (H, W, 3) image per sensor for this representation (empty for ``rgb``)."""
+        """uint8 (H, W, 3) image per sensor for this representation (empty for ``rgb``).
+
+        ``masked`` computes the sensor images inside the masks' bounding boxes only (same pixels)."""
         if self.mode == "rgb":
             return {}
-        r = self.render(rgb, raw, task, observation)
+        r = self.render(rgb, raw, task, observation, full_maps=False)
         return r.masked if self.mode == "masked" else compose("raw", rgb, r.raw, {}, self.alpha)
 
     def transform_sample(self, sample: dict[str, Any]) -> dict[str, Any]:
@@ -210,6 +233,11 @@ class SensorPipeline:
         for name, image in images.items():
             out[IMAGE_KEY_PREFIX + name] = torch.from_numpy(image).permute(2, 0, 1).float().div_(255.0)
         return out
+
+
+def _aligned_of(frame: SensorFrame) -> Callable[[], np.ndarray]:
+    """The frame's full calibrated map, computed when a segmenter first asks for it."""
+    return lambda: frame.aligned
 
 
 def _to_uint8_hwc(image: torch.Tensor) -> np.ndarray:

@@ -17,17 +17,56 @@ Mode = Literal["rgb", "raw", "masked"]
 MODES: tuple[str, ...] = ("rgb", "raw", "masked")
 
 
-def blend(rgb: np.ndarray, sensor: np.ndarray, mask: np.ndarray, alpha: float) -> np.ndarray:
-    """Eq. 3 on uint8 images. With alpha = 1 (the paper's default) the result is exact, no rounding."""
+def mask_box(mask: np.ndarray) -> tuple[slice, slice] | None:
+    """(rows, cols) slices of the mask's bounding box, None for an empty mask: eq. 3 changes nothing outside
+    it, so only that region needs a sensor image."""
+    m = np.ascontiguousarray(mask).view(np.uint8)
+    x, y, w, h = cv2.boundingRect(m)
+    if w == 0 or h == 0:
+        return None
+    return slice(y, y + h), slice(x, x + w)
+
+
+def check_alpha(alpha: float) -> float:
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-    out = rgb.copy()
+    return float(alpha)
+
+
+def blend_into(out: np.ndarray, sensor: np.ndarray, mask: np.ndarray, alpha: float) -> None:
+    """Eq. 3 in place: ``out`` holds the RGB pixels (a frame or a region of one), the masked ones get the
+    sensor's. Alpha = 1 copies (exact, no rounding); else rint(alpha * sensor + (1 - alpha) * rgb)."""
     if alpha == 1.0:  # cv2.copyTo: the same pixels as np.where(mask, sensor, rgb), ~10x faster
-        cv2.copyTo(np.ascontiguousarray(sensor), np.ascontiguousarray(mask).view(np.uint8), out)
-        return out
-    mixed = alpha * sensor[mask].astype(np.float64) + (1.0 - alpha) * rgb[mask].astype(np.float64)
+        res = cv2.copyTo(np.ascontiguousarray(sensor), np.ascontiguousarray(mask).view(np.uint8), out)
+        if res is not out:  # OpenCV wrote into a copy (a layout it cannot wrap): bring the pixels back
+            out[...] = res
+        return
+    mixed = alpha * sensor[mask].astype(np.float64) + (1.0 - alpha) * out[mask].astype(np.float64)
     out[mask] = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
+
+
+def blend(rgb: np.ndarray, sensor: np.ndarray, mask: np.ndarray, alpha: float) -> np.ndarray:
+    """Eq. 3 on uint8 images. With alpha = 1 (the paper's default) the result is exact, no rounding.
+
+    Only the mask's bounding box is touched: outside it the result is the RGB frame."""
+    alpha = check_alpha(alpha)
+    out = rgb.copy()
+    box = mask_box(mask)
+    if box is not None:
+        blend_into(out[box], sensor[box], mask[box], alpha)
     return out
+
+
+def check_rgb(rgb: np.ndarray) -> None:
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+
+
+def check_frame_mask(name: str, rgb: np.ndarray, mask: np.ndarray) -> None:
+    if mask.dtype != np.bool_ or mask.shape != rgb.shape[:2]:
+        raise ValueError(
+            f"mask '{name}' must be bool {rgb.shape[:2]} like the RGB frame, got {mask.dtype} {mask.shape}"
+        )
 
 
 def _check(name: str, rgb: np.ndarray, image: np.ndarray, mask: np.ndarray | None) -> None:
@@ -36,10 +75,8 @@ def _check(name: str, rgb: np.ndarray, image: np.ndarray, mask: np.ndarray | Non
             f"sensor image '{name}' must be uint8 {rgb.shape} like the RGB frame, "
             f"got {image.dtype} {image.shape}"
         )
-    if mask is not None and (mask.dtype != np.bool_ or mask.shape != rgb.shape[:2]):
-        raise ValueError(
-            f"mask '{name}' must be bool {rgb.shape[:2]} like the RGB frame, got {mask.dtype} {mask.shape}"
-        )
+    if mask is not None:
+        check_frame_mask(name, rgb, mask)
 
 
 def compose(
@@ -52,8 +89,7 @@ def compose(
     """Images per sensor for ``mode`` (empty for ``rgb``); ``rgb`` uint8 (H,W,3), masks bool (H,W)."""
     if mode not in MODES:
         raise ValueError(f"unknown representation '{mode}'; expected one of {', '.join(MODES)}")
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    check_rgb(rgb)
     if mode == "rgb":
         return {}
     out = {}

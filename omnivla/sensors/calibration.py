@@ -56,6 +56,56 @@ FIELDS = ("rotation_deg", "crop", "interpolation")
 _INTERPOLATION = {"linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}
 
 
+#: a region of the RGB frame: (rows, cols) slices with integer bounds inside the frame and step 1
+Box = tuple[slice, slice]
+
+# cv2.warpAffine's fixed-point constants (imgwarp.cpp): AB_BITS fractional bits, INTER_BITS of them kept
+_AB_BITS, _INTER_BITS = 10, 5
+_INTER_TAB = 1 << _INTER_BITS
+
+
+def check_box(box: Box, hw: tuple[int, int]) -> Box:
+    """``box`` as (rows, cols) slices with explicit, non-empty bounds inside an (H, W) frame."""
+    if len(box) != 2 or not all(isinstance(s, slice) for s in box):
+        raise ValueError(f"box must be (rows, cols) slices, got {box!r}")
+    out = []
+    for s, n in zip(box, hw, strict=True):
+        start, stop, step = s.indices(n)
+        if step != 1 or stop <= start:
+            raise ValueError(f"box {box!r} must be a non-empty region of step 1 inside {tuple(hw)}")
+        out.append(slice(start, stop))
+    return out[0], out[1]
+
+
+def box_is_full(box: Box, hw: tuple[int, int]) -> bool:
+    rows, cols = check_box(box, hw)
+    return rows == slice(0, hw[0]) and cols == slice(0, hw[1])
+
+
+def _warp_affine_tables(
+    m: np.ndarray, dst_hw: tuple[int, int], nearest: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """(CV_16SC2 coordinates, CV_16UC1 interpolation indices) as cv2.warpAffine computes them for an inverse
+    map ``m``: per pixel, int(round(m0 * x * 1024)) + int(round((m1 * y + m2) * 1024)) + rounding offset,
+    kept to 1/32 pixel (to 1 pixel for nearest)."""
+    h, w = dst_hw
+    scale = float(1 << _AB_BITS)
+    x, y = np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64)
+    half = (1 << _AB_BITS) // 2 if nearest else (1 << _AB_BITS) // _INTER_TAB // 2
+    cx = np.rint(m[0, 0] * x * scale).astype(np.int64)
+    cy = np.rint(m[1, 0] * x * scale).astype(np.int64)
+    rx = np.rint((m[0, 1] * y + m[0, 2]) * scale).astype(np.int64) + half
+    ry = np.rint((m[1, 1] * y + m[1, 2]) * scale).astype(np.int64) + half
+    shift = _AB_BITS if nearest else _AB_BITS - _INTER_BITS
+    big_x = (rx[:, None] + cx[None, :]) >> shift
+    big_y = (ry[:, None] + cy[None, :]) >> shift
+    if nearest:
+        return np.stack([big_x, big_y], -1).clip(-32768, 32767).astype(np.int16), None
+    xy = np.stack([big_x >> _INTER_BITS, big_y >> _INTER_BITS], -1).clip(-32768, 32767).astype(np.int16)
+    alpha = ((big_y & (_INTER_TAB - 1)) * _INTER_TAB + (big_x & (_INTER_TAB - 1))).astype(np.uint16)
+    return xy, alpha
+
+
 class CalibrationError(ValueError):
     """An invalid or missing calibration field; the message names the source (file) and the field."""
 
@@ -131,27 +181,76 @@ class RotateCropResize:
         u, v, _ = np.linalg.solve(m, np.array([col, row, 1.0]))
         return float(u), float(v)
 
-    def apply(self, values: np.ndarray, image_hw: tuple[int, int]) -> np.ndarray:
-        """Sensor image (rows, cols) -> float32 (H, W) in the RGB frame, NaN outside the sensor's FOV."""
+    def apply(self, values: np.ndarray, image_hw: tuple[int, int], box: Box | None = None) -> np.ndarray:
+        """Sensor image (rows, cols) -> float32 (H, W) in the RGB frame, NaN outside the sensor's FOV.
+
+        ``box`` (row and column slices of the RGB frame) computes that region only, bit for bit equal to
+        ``apply(values, image_hw)[box]``: eq. 3 needs the sensor image inside the mask's bounding box only.
+        """
         src = np.asarray(values, dtype=np.float32)
         if src.ndim != 2:
             raise ValueError(f"calibration input must be 2-D (rows, cols), got shape {src.shape}")
         h, w = (int(image_hw[0]), int(image_hw[1]))
-        m = self.inverse_matrix(src.shape, (h, w))
-        flags = _INTERPOLATION[self.interpolation] | cv2.WARP_INVERSE_MAP
-        kw = {"flags": flags, "borderMode": cv2.BORDER_CONSTANT, "borderValue": 0.0}
+        box = None if box is None else check_box(box, (h, w))
+        interp = _INTERPOLATION[self.interpolation]
+        tables = None if box is None or box_is_full(box, (h, w)) else self._region_tables(src.shape, (h, w))
+        if tables is not None:
+            xy, alpha = tables[0][box], None if tables[1] is None else tables[1][box]
+
+            def warp(image: np.ndarray) -> np.ndarray:
+                return cv2.remap(image, xy, alpha, interp, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+        else:
+            m = self.inverse_matrix(src.shape, (h, w))
+            kw = {
+                "flags": interp | cv2.WARP_INVERSE_MAP,
+                "borderMode": cv2.BORDER_CONSTANT,
+                "borderValue": 0.0,
+            }
+
+            def warp(image: np.ndarray) -> np.ndarray:
+                out = cv2.warpAffine(image, m, (w, h), **kw)
+                return out if box is None else np.ascontiguousarray(out[box])
+
         finite = np.isfinite(src)
         if finite.all():  # the usual case (preprocess replaces NaN): one warp, geometry-only support cached
-            out = cv2.warpAffine(src, m, (w, h), **kw)
-            return np.multiply(out, self._inverse_support(src.shape, (h, w)), out=out)
+            out = warp(src)
+            support = self._inverse_support(src.shape, (h, w))
+            return np.multiply(out, support if box is None else support[box], out=out)
         valid = finite.astype(np.float32)
         num = np.where(valid > 0, src, 0.0).astype(np.float32)
-        num_w = cv2.warpAffine(num, m, (w, h), **kw)
-        den_w = cv2.warpAffine(valid, m, (w, h), **kw)
-        out = np.full((h, w), np.nan, dtype=np.float32)
+        num_w = warp(num)
+        den_w = warp(valid)
+        out = np.full(num_w.shape, np.nan, dtype=np.float32)
         ok = den_w >= 0.5 - 1e-4  # at least half of the sample's support lies inside the sensor image
         out[ok] = num_w[ok] / den_w[ok]
         return out
+
+    @functools.lru_cache(maxsize=16)  # noqa: B019  (instances are frozen, hashable and few)
+    def _region_tables(
+        self, src_hw: tuple[int, int], dst_hw: tuple[int, int]
+    ) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """cv2.remap fixed-point tables reproducing cv2.warpAffine's per-pixel source coordinates; None when
+        this OpenCV build's warpAffine gives other pixels (then a region is cut from the full warp).
+
+        warpAffine rounds each pixel's source coordinate to 1/32 pixel from the absolute (x, y); a warp of
+        the region with a shifted translation rounds differently (up to ~1 degC apart on noisy frames), but
+        slices of these tables give exactly the full warp's pixels. Checked once per geometry on a probe.
+        """
+        h, w = dst_hw
+        m = self.inverse_matrix(src_hw, dst_hw)
+        nearest = self.interpolation == "nearest"
+        xy, alpha = _warp_affine_tables(m, dst_hw, nearest)
+        probe = np.random.default_rng(0).standard_normal(src_hw).astype(np.float32)
+        interp = _INTERPOLATION[self.interpolation]
+        kw = {"borderMode": cv2.BORDER_CONSTANT, "borderValue": 0.0}
+        expected = cv2.warpAffine(probe, m, (w, h), flags=interp | cv2.WARP_INVERSE_MAP, **kw)
+        if not np.array_equal(cv2.remap(probe, xy, alpha, interp, **kw), expected):
+            return None
+        xy.setflags(write=False)
+        if alpha is not None:
+            alpha.setflags(write=False)
+        return xy, alpha
 
     @functools.lru_cache(maxsize=64)  # noqa: B019  (instances are frozen, hashable and few)
     def _inverse_support(self, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
@@ -218,12 +317,17 @@ def _build(data: Mapping[str, Any], where: str) -> Any:
     return RotateCropResize.from_dict(data, where)
 
 
-def apply_calibration(calibration: Any, sensor_map: Any, image_hw: tuple[int, int]) -> Any:
-    """A SensorMap into the RGB frame: angular projection, or the raster forms on the displayed image."""
+def apply_calibration(
+    calibration: Any, sensor_map: Any, image_hw: tuple[int, int], box: Box | None = None
+) -> Any:
+    """A SensorMap into the RGB frame: angular projection, or the raster forms on the displayed image.
+
+    ``box`` computes only that region of the frame (equal to the full result's ``[box]``)."""
+    region = {} if box is None else {"box": box}  # calibrations without regions keep working
     if hasattr(calibration, "apply_map"):
-        return calibration.apply_map(sensor_map, image_hw)
+        return calibration.apply_map(sensor_map, image_hw, **region)
     values = sensor_map.values[::-1] if sensor_map.kind == "angular" else sensor_map.values
-    return calibration.apply(values, image_hw)
+    return calibration.apply(values, image_hw, **region)
 
 
 def _plain(data: Any) -> Any:

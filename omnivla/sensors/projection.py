@@ -13,7 +13,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from omnivla.sensors.calibration import _INTERPOLATION, CalibrationError, _check_interpolation
+from omnivla.sensors.calibration import _INTERPOLATION, Box, CalibrationError, _check_interpolation, check_box
 
 
 def _matrix(value: Any, shape: tuple[int, ...], name: str, where: str) -> np.ndarray:
@@ -80,11 +80,18 @@ class Homography:
     def matrix_for(self, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
         return _pixel_scale(self.image_hw, dst_hw) @ self.matrix @ _pixel_scale(src_hw, self.sensor_hw)
 
-    def apply(self, values: np.ndarray, image_hw: tuple[int, int]) -> np.ndarray:
+    def apply(self, values: np.ndarray, image_hw: tuple[int, int], box: Box | None = None) -> np.ndarray:
+        """Sensor image -> float32 (H, W), NaN outside the FOV; ``box``: that region of it.
+
+        A region is cut from the full warp: warpPerspective's fixed-point coordinates depend on its block
+        layout, so a warp of the region alone would not give the same pixels.
+        """
         src = np.asarray(values, dtype=np.float32)
         if src.ndim != 2:
             raise ValueError(f"calibration input must be 2-D (rows, cols), got shape {src.shape}")
         h, w = int(image_hw[0]), int(image_hw[1])
+        if box is not None:
+            return np.ascontiguousarray(self.apply(src, (h, w))[check_box(box, (h, w))])
         m = self.matrix_for(src.shape, (h, w))
         valid = np.isfinite(src).astype(np.float32)
         num = np.where(valid > 0, src, 0.0).astype(np.float32)
@@ -204,10 +211,15 @@ class AngularProjection:
             )
         return self._tables[key]
 
-    def apply_map(self, sensor_map: Any, image_hw: tuple[int, int]) -> np.ndarray:
+    def apply_map(self, sensor_map: Any, image_hw: tuple[int, int], box: Box | None = None) -> np.ndarray:
+        """Angular map -> float32 (H, W), NaN outside the FOV; ``box``: that region only (remap is per pixel,
+        so slices of the tables give exactly the full result's pixels)."""
         if sensor_map.kind != "angular":
             raise CalibrationError("projection calibration needs an angular SensorMap (radar, microphones)")
         mx, my, out = self.tables(sensor_map.azimuth_deg, sensor_map.elevation_deg, image_hw)
+        if box is not None:
+            box = check_box(box, (int(image_hw[0]), int(image_hw[1])))
+            mx, my, out = mx[box], my[box], out[box]
         src = np.asarray(sensor_map.values, dtype=np.float32)
         res = cv2.remap(src, mx, my, _INTERPOLATION[self.interpolation], borderMode=cv2.BORDER_REPLICATE)
         res[out] = np.nan

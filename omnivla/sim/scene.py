@@ -15,6 +15,7 @@ plugins carry the same numbers as their defaults (tests check they agree).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -238,3 +239,32 @@ def angular_calibration(
         (ay * workspace.ymin + by + 0.5) / n_el,
     ]
     return {"rotation_deg": 0.0, "crop": [round(float(v), 4) for v in crop]}
+
+
+def place_apart(
+    rng: np.random.Generator,
+    radii: list[float],
+    margin: float,
+    sample: Callable[[np.random.Generator], tuple[float, float]],
+    rounds: int = 200,
+    tries: int = 100,
+    error: type[Exception] = RuntimeError,
+) -> list[tuple[float, float]]:
+    """Centres from ``sample(rng)``, pairwise at least r_i + r_j + margin apart (rejection sampling,
+    deterministic for a given rng); ``error`` when ``rounds`` attempts of ``tries`` draws per object fail."""
+    for _ in range(rounds):
+        pts: list[tuple[float, float]] = []
+        for r in radii:
+            for _ in range(tries):
+                p = sample(rng)
+                if all(
+                    np.hypot(p[0] - q[0], p[1] - q[1]) >= r + rq + margin
+                    for q, rq in zip(pts, radii, strict=False)
+                ):
+                    pts.append(p)
+                    break
+            else:
+                break
+        if len(pts) == len(radii):
+            return pts
+    raise error(f"could not place {len(radii)} objects without overlap")

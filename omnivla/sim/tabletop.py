@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from omnivla.sensors.base import SensorPlugin
-from omnivla.sim.scene import WORKSPACE, Gripper, Scene, SceneObject, Workspace
+from omnivla.sim.scene import WORKSPACE, Gripper, Scene, SceneObject, Workspace, place_apart
 
 TASKS = ("thermal", "mmwave", "acoustic")
 INSTRUCTIONS = {
@@ -320,24 +320,11 @@ def _kind(name: str, x: float, y: float, label: int = 0, **extra) -> SceneObject
 
 
 def _place(rng: np.random.Generator, radii: list[float], margin: float = 0.02) -> list[tuple[float, float]]:
-    """Non-overlapping centres in PLACEMENT (rejection sampling; deterministic for a given rng)."""
+    """Non-overlapping centres in PLACEMENT."""
     area = PLACEMENT
-    for _ in range(200):
-        pts: list[tuple[float, float]] = []
-        for r in radii:
-            for _ in range(100):
-                p = (rng.uniform(area.xmin, area.xmax), rng.uniform(area.ymin, area.ymax))
-                if all(
-                    np.hypot(p[0] - q[0], p[1] - q[1]) >= r + rq + margin
-                    for q, rq in zip(pts, radii, strict=False)
-                ):
-                    pts.append(p)
-                    break
-            else:
-                break
-        if len(pts) == len(radii):
-            return pts
-    raise RuntimeError(f"could not place {len(radii)} objects without overlap")
+    return place_apart(
+        rng, radii, margin, lambda g: (g.uniform(area.xmin, area.xmax), g.uniform(area.ymin, area.ymax))
+    )
 
 
 def _bounding_radius(name: str) -> float:

@@ -1,4 +1,5 @@
-"""What train.py runs inside Hydra: one job, with its failure recorded so a multirun goes on."""
+"""What train.py runs inside Hydra: one job (training, then the optional closed-loop evaluation), with its
+failure recorded so a multirun goes on."""
 
 from __future__ import annotations
 
@@ -6,11 +7,16 @@ import json
 import logging
 import traceback
 from pathlib import Path
+from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger("omnivla")
+
+# conf/evaluate.yaml gives the evaluation defaults, so `eval:` in a training run means what evaluate.py means
+EVALUATE_YAML = Path(__file__).resolve().parents[2] / "conf" / "evaluate.yaml"
+SUMMARY_KEYS = ("success_rate", "task_score", "stage1_rate", "stage2_rate")
 
 
 def _finish_wandb(exit_code: int) -> None:
@@ -22,23 +28,90 @@ def _finish_wandb(exit_code: int) -> None:
         wandb.finish(exit_code=exit_code)
 
 
-def run(cfg: DictConfig) -> float | None:
-    """Train one job; return the final train loss (for sweepers). A failure is logged and re-raised.
+def eval_tasks(cfg: DictConfig) -> list[str]:
+    """``task: auto``: the run's sensors (tasks are named after the sensor they need).
 
-    Hydra's launcher catches the re-raised exception per job, so the other jobs of a multirun still run;
-    the wandb run is closed with a failing exit code and ``FAILED.txt`` keeps the traceback.
+    A VLA-RGB run (representation=rgb) trained with sensor=thermal is evaluated on the thermal task, like
+    the paper's RGB baseline.
+    """
+    return [str(name) for name in cfg.sensor]
+
+
+def eval_config(cfg: DictConfig, run_dir: Path) -> DictConfig:
+    """conf/evaluate.yaml's keys (without its hydra block), then ``cfg.eval``, for ``<run_dir>/policy``.
+
+    Checked before training starts, so a typo in ``eval`` fails in seconds rather than after the fit.
+    """
+    if not isinstance(cfg.eval, DictConfig):
+        raise ValueError(f"eval must be null or a dict of conf/evaluate.yaml keys, got {cfg.eval!r}")
+    defaults = OmegaConf.load(EVALUATE_YAML)
+    defaults.pop("hydra", None)
+    requested = OmegaConf.to_container(cfg.eval, resolve=True)
+    allowed = set(defaults) - {"checkpoint"}  # the checkpoint is this run's policy
+    unknown = sorted(set(requested) - allowed)
+    if unknown:
+        raise ValueError(f"eval: unknown key(s) {unknown}; keys: {', '.join(sorted(allowed))}")
+    merged = OmegaConf.merge(defaults, {"task": "auto"}, requested, {"checkpoint": str(run_dir / "policy")})
+    if merged.task == "auto":
+        merged.task = eval_tasks(cfg)
+    if merged.get("device") is None:
+        from omnivla.training.train import policy_device
+
+        merged.device = "cuda" if policy_device(cfg.trainer) == "cuda" else None  # bf16 where it trained
+    return merged
+
+
+def eval_metrics(summary: dict[str, dict[str, Any]]) -> dict[str, float]:
+    """``eval/<task>/<metric>`` for metrics.json and the wandb summary."""
+    return {
+        f"eval/{task}/{key}": float(m[key]) for task, m in summary.items() for key in SUMMARY_KEYS if key in m
+    }
+
+
+def _is_global_zero() -> bool:
+    from lightning.pytorch.utilities.rank_zero import rank_zero_only
+
+    return getattr(rank_zero_only, "rank", 0) == 0
+
+
+def _log_wandb_summary(values: dict[str, float]) -> None:
+    try:
+        import wandb
+    except ImportError:
+        return
+    if wandb.run is not None:
+        wandb.run.summary.update(values)
+
+
+def run(cfg: DictConfig) -> float | None:
+    """Train one job, then evaluate it when ``eval`` is set; return the final train loss (for sweepers).
+
+    A failure (training or evaluation) is logged and re-raised. Hydra's launcher catches the re-raised
+    exception per job, so the other jobs of a multirun still run; the wandb run is closed with a failing
+    exit code and ``FAILED.txt`` keeps the traceback. Evaluation writes ``<run>/eval/`` (summary.json) and
+    runs on rank 0 only.
     """
     from omnivla.training.train import train
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
+        evaluation = eval_config(cfg, out_dir) if cfg.get("eval") is not None else None
         metrics = train(cfg, out_dir)
+        (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        if evaluation is not None and _is_global_zero():
+            from omnivla.eval.evaluate import evaluate
+
+            log.info("evaluating %s on %s", evaluation.checkpoint, evaluation.task)
+            summary = evaluate(evaluation, out_dir / "eval")
+            scores = eval_metrics(summary)
+            metrics |= scores
+            (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+            _log_wandb_summary(scores)
     except BaseException as exc:
         (out_dir / "FAILED.txt").write_text("".join(traceback.format_exception(exc)))
         log.error("job failed (%s: %s); traceback in %s", type(exc).__name__, exc, out_dir / "FAILED.txt")
         _finish_wandb(exit_code=1)
         raise
     _finish_wandb(exit_code=0)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     log.info("done: %s -> %s", {k: round(v, 4) for k, v in metrics.items()}, out_dir)
     return metrics.get("train/loss")

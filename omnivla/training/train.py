@@ -23,7 +23,8 @@ log = logging.getLogger(__name__)
 
 
 def resolve_source(data_cfg: DictConfig) -> DatasetSource:
-    """The LeRobotDataset to train on: the embedded synthetic one (made on first use) or the user's."""
+    """The LeRobotDataset to train on: the embedded synthetic one or the MuJoCo demonstrations (both made on
+    first use), or the user's."""
     if data_cfg.kind == "synthetic":
         spec = SyntheticSpec(
             tasks=tuple(data_cfg.tasks),
@@ -39,12 +40,17 @@ def resolve_source(data_cfg: DictConfig) -> DatasetSource:
         )
         repo_id, root = ensure_synthetic_dataset(spec, data_cfg.dir)
         return DatasetSource(repo_id=repo_id, root=root)
+    if data_cfg.kind == "mujoco":
+        from omnivla.sim.record import ensure_mujoco_dataset, spec_from_config
+
+        repo_id, root = ensure_mujoco_dataset(spec_from_config(data_cfg), data_cfg.dir)
+        return DatasetSource(repo_id=repo_id, root=root)
     if data_cfg.kind == "lerobot":
         if not data_cfg.get("repo_id"):
             raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
         root = Path(data_cfg.root).expanduser() if data_cfg.get("root") else None
         return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))
-    raise ValueError(f"data.kind must be 'synthetic' or 'lerobot', got '{data_cfg.kind}'")
+    raise ValueError(f"data.kind must be 'synthetic', 'mujoco' or 'lerobot', got '{data_cfg.kind}'")
 
 
 def policy_features(meta, pipeline: SensorPipeline) -> tuple[dict, dict]:
@@ -101,6 +107,40 @@ def make_loggers(cfg: DictConfig, out_dir: Path) -> list:
     return loggers
 
 
+def init_weights(policy: torch.nn.Module, folder: str | Path) -> None:
+    """Start from an exported policy folder's weights (``init_from``): the architecture is this run's.
+
+    Table III starts its few-shot adaptation from a pretrained OmniVLA (or VLA-RAW) policy while the
+    preset still decides everything else, so every tensor must match by name and shape: a silent partial
+    load would turn the pretrained baseline into a random one. Normalisation stats come from this run's data.
+    """
+    from safetensors import safe_open
+    from safetensors.torch import load_model
+
+    file = Path(folder).expanduser() / "model.safetensors"
+    if not file.is_file():
+        raise FileNotFoundError(
+            f"init_from: {file} not found; init_from takes a policy folder written by training (<run>/policy)"
+        )
+    own = policy.state_dict()
+    with safe_open(str(file), framework="pt") as f:
+        shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}  # noqa: SIM118 (not a dict)
+    wrong = [
+        f"{k}: {shapes[k]} in the file, {tuple(own[k].shape)} here"
+        for k in sorted(own.keys() & shapes.keys())
+        if shapes[k] != tuple(own[k].shape)
+    ]
+    if wrong:
+        raise ValueError(f"init_from: {file} does not fit this run's policy (shapes differ): {wrong[:10]}")
+    missing, unexpected = load_model(policy, str(file), strict=False)
+    if missing or unexpected:
+        raise ValueError(
+            f"init_from: {file} does not fit this run's policy (same sensors, representation keys and "
+            f"backbone sizes needed): missing {sorted(missing)[:10]}, unexpected {sorted(unexpected)[:10]}"
+        )
+    log.info("init_from: %d weight tensors loaded from %s", len(shapes), file)
+
+
 def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     """Everything ``train`` fits, without fitting: used by tests and benchmarks too."""
     backbone = build_plugin(BACKBONES, cfg.backbone, "backbone")
@@ -131,6 +171,8 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     )
     datamodule.chunk_size = config.chunk_size
     policy = backbone.build_policy(config)
+    if cfg.get("init_from"):
+        init_weights(policy, cfg.init_from)
     preprocessor, postprocessor = backbone.make_processors(config, datamodule.meta.stats)
     module = OmniVLAModule(policy, preprocessor, postprocessor, max_steps=cfg.train.max_steps)
     return module, datamodule

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from omnivla.registry import SENSORS
-from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
+from omnivla.sensors.base import RawSpec, SensorMap
 from omnivla.sensors.beamforming import (
     broadband_steering,
     csm_beamformer,
@@ -26,7 +26,8 @@ from omnivla.sensors.beamforming import (
     half_power_beamwidth,
 )
 from omnivla.sensors.boards import load_board, positions_m
-from omnivla.sensors.calibration import apply_calibration, load_calibration
+from omnivla.sensors.calibrated import CalibratedSensor
+from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
 from omnivla.sim.scene import Scene, world_to_array
 
@@ -35,7 +36,7 @@ DEFAULT_CALIBRATION = {"rotation_deg": 0.0, "crop": [0.063, 0.1776, 0.8376, 0.89
 
 
 @SENSORS.register("acoustic")
-class MicArray(SensorPlugin):
+class MicArray(CalibratedSensor):
     """Circular microphone array; mic k sits at angle 2πk/n_mics on the circle (raw column k).
 
     ``noise_std`` and ``mount_xyz`` only feed ``simulate``.
@@ -226,13 +227,6 @@ class MicArray(SensorPlugin):
         return SensorMap(
             values, "dB", "angular", self.azimuth_deg.copy(), self.elevation_deg.copy(), frozenset(flags)
         )
-
-    def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
-        """Angular map shown with elevation up (row 0 = highest elevation), then rotate + crop + resize."""
-        return apply_calibration(self.calibration, sensor_map, image_hw)
-
-    def colormap(self, aligned: np.ndarray) -> np.ndarray:
-        return self.cmap(aligned)
 
     def simulate(self, scene: Scene) -> np.ndarray:
         """Sounding objects (multi-tone) -> mic signals with exact delays applied in the frequency domain.

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from omnivla.registry import SENSORS
-from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
+from omnivla.sensors.base import RawSpec, SensorMap
 from omnivla.sensors.beamforming import (
     csm_beamformer,
     csm_features,
@@ -33,7 +33,8 @@ from omnivla.sensors.beamforming import (
     steering_matrix,
 )
 from omnivla.sensors.boards import load_board, positions_m
-from omnivla.sensors.calibration import apply_calibration, load_calibration
+from omnivla.sensors.calibrated import CalibratedSensor
+from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
 from omnivla.sensors.fmcw import ChirpProfile, Occluder, fmcw_frame
 from omnivla.sim.scene import Scene, world_to_array
@@ -64,7 +65,7 @@ _RIG = {
 
 
 @SENSORS.register("mmwave")
-class MmWaveRadar(SensorPlugin):
+class MmWaveRadar(CalibratedSensor):
     """FMCW radar heatmap. ``clutter_removal`` subtracts the mean over chirps (static clutter).
 
     Clutter removal is OFF by default: the synthetic scenes are static, so subtracting the chirp mean would
@@ -338,13 +339,6 @@ class MmWaveRadar(SensorPlugin):
             self.elevation_deg.copy(),
             frozenset(flags),
         )
-
-    def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
-        """Rotate + crop + resize / homography of the map shown elevation-up, or the angular projection."""
-        return apply_calibration(self.calibration, sensor_map, image_hw)
-
-    def colormap(self, aligned: np.ndarray) -> np.ndarray:
-        return self.cmap(aligned)
 
     # ---- forward model --------------------------------------------------------------------------------
     def simulate(self, scene: Scene) -> np.ndarray:

@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from omnivla.registry import SENSORS
-from omnivla.sensors.base import RawSpec, SensorMap, SensorPlugin
+from omnivla.sensors.base import RawSpec, SensorMap
 from omnivla.sensors.boards import load_board
-from omnivla.sensors.calibration import apply_calibration, load_calibration
+from omnivla.sensors.calibrated import CalibratedSensor
+from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import FixedColormap
 from omnivla.sensors.thermal_formats import CONVERTERS, celsius_to_lepton35, to_celsius
 from omnivla.sensors.thermal_model import render
@@ -28,7 +29,7 @@ DEFAULT_CALIBRATION = {"rotation_deg": 10.0, "crop": [0.0774, -0.0464, 0.8458, 0
 
 
 @SENSORS.register("thermal")
-class ThermalCamera(SensorPlugin):
+class ThermalCamera(CalibratedSensor):
     """Thermal raster in °C. The mount, FOV, noise and blur parameters feed only ``simulate``."""
 
     unit = "degC"
@@ -113,12 +114,6 @@ class ThermalCamera(SensorPlugin):
             return SensorMap(values, "degC", "pixel", flags=frozenset({"nonfinite", "all_nonfinite"}))
         values = np.where(finite, arr, np.median(arr[finite])).astype(np.float32)
         return SensorMap(values, "degC", "pixel", flags=frozenset({"nonfinite"}))
-
-    def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:
-        return apply_calibration(self.calibration, sensor_map, image_hw)
-
-    def colormap(self, aligned: np.ndarray) -> np.ndarray:
-        return self.cmap(aligned)
 
     def simulate(self, scene: Scene) -> np.ndarray:
         """Object temperatures seen from the camera's own mount; ambient elsewhere; blur + noise.

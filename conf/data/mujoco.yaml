@@ -1,0 +1,16 @@
+# The MuJoCo SO-101 benchmark (omnivla.sim.mujoco): scripted IK experts recorded once as a LeRobotDataset v3
+# into `dir` and reused after (keyed by a hash of these settings), like the synthetic tabletop.
+kind: mujoco
+dir: data
+tasks: [thermal, mmwave, acoustic]   # and pick_place (the generic corpus of everyday objects)
+sensors: [thermal, mmwave, acoustic]
+episodes_per_task: 4
+episode_length: 60
+image_size: [96, 96]
+cameras: [top]                       # any of top, front, wrist; the first is the one sensors calibrate to
+shift: null                          # the paper's generalisation shifts: drink | foam | towel
+fps: 10
+seed: 0
+rgb_key: observation.images.top
+val_fraction: 0.2
+sensor_params: {}

@@ -1,0 +1,552 @@
+"""``python -m omnivla.eval.report <multirun or outputs dir> [-o DIR]``: the paper's tables from runs.
+
+Every training run under the folder (a folder with ``.hydra/config.yaml``) is read: its overrides
+(``.hydra/overrides.yaml``), ``metrics.json``, ``eval/summary.json`` (written when the run had ``eval:``)
+or ``FAILED.txt``. Runs are grouped by ``experiment_name``; inside a group the rows are the override values
+that differ between runs (representation, backbone, adapt.init, data.episodes_per_task, ...) and the columns
+are the evaluated tasks, so the tables are laid out like the paper's: success rate and task score per task
+with their average (Tables I and II), stage 1 / stage 2 rates per task (Table III). Runs that differ only in
+a seed are averaged. Output: ``report.md``, ``report.json`` and PNG plots drawn with OpenCV (a bar chart per
+experiment; success against a numeric swept value such as ``data.episodes_per_task``, as in Fig. 6).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from omegaconf import OmegaConf
+
+from omnivla.perception.preview import write_png
+
+# Overrides that pick the task (the column) rather than the method (the row).
+TASK_KEYS = frozenset({"sensor", "data.tasks", "data.shift", "eval.task", "eval.shift"})
+# Replicates: averaged into one cell.
+SEED_KEYS = frozenset({"seed", "data.seed", "eval.seed"})
+# Where things are or how they ran, not what was compared (adapt.init names the pretrained policies).
+IGNORED_KEYS = frozenset({"experiment", "data.dir", "data.root", "ckpt_path", "init_from", "run_name"})
+IGNORED_PREFIXES = ("hydra.", "hydra/", "adapt.pretrained.", "logger", "trainer.devices", "train.num_workers")
+# Folders inside a run that never hold another run: not walked.
+RUN_PARTS = frozenset({"policy", "checkpoints", "csv", "wandb", "eval", "videos", "trials", ".hydra"})
+
+TASK_ORDER = ("thermal", "mmwave", "acoustic", "pick_place")
+TASK_NAMES = {"thermal": "Thermal", "mmwave": "mmWave", "acoustic": "Acoustic", "pick_place": "Pick-place"}
+VALUE_ORDER = {
+    "representation": ("rgb", "raw", "masked"),
+    "backbone": ("smolvla", "pi0"),
+    "adapt.init": ("base", "pretrained"),
+}
+VALUE_LABELS = {
+    "representation": {"rgb": "VLA-RGB", "raw": "VLA-RAW", "masked": "OmniVLA"},
+    "backbone": {"smolvla": "SmolVLA", "pi0": "Pi0"},
+}
+# Table III's rows: (init, representation) as the paper names them.
+METHOD_LABELS = {
+    ("base", "masked"): "OmniVLA-Base",
+    ("base", "raw"): "VLA-RAW-Base",
+    ("pretrained", "raw"): "Pretrained VLA-RAW",
+    ("pretrained", "masked"): "Pretrained OmniVLA",
+}
+KEY_PRIORITY = ("adapt.init", "backbone", "representation")
+METRICS = ("success_rate", "task_score", "stage1_rate", "stage2_rate")
+
+
+class NoRunsError(FileNotFoundError):
+    """The folder holds no training run."""
+
+
+@dataclass
+class Run:
+    path: Path
+    experiment: str
+    overrides: dict[str, str]
+    choices: dict[str, str]
+    config: Any
+    status: str  # ok (evaluated) | failed | no_eval | incomplete
+    summary: dict[str, dict[str, float]] | None = None
+    metrics: dict[str, float] | None = None
+    error: str | None = None
+    params: dict[str, str] = field(default_factory=dict)
+
+    def value(self, key: str) -> str:
+        """The run's setting for ``key``: its override, its group choice, or its config value."""
+        if key in self.overrides:
+            return self.overrides[key]
+        if key in self.choices:
+            return self.choices[key]
+        try:
+            found = OmegaConf.select(self.config, key, default=None)
+        except Exception:  # an interpolation that only resolves inside Hydra
+            return "?"
+        return "-" if found is None else _plain(found)
+
+
+def _plain(value: Any) -> str:
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value)
+    return str(value)
+
+
+def parse_overrides(lines: Sequence[str]) -> dict[str, str]:
+    """``["+a.b=1", "sensor=all"]`` -> ``{"a.b": "1", "sensor": "all"}`` (deletions ``~key`` are skipped)."""
+    out = {}
+    for line in lines:
+        line = str(line)
+        if line.startswith("~") or "=" not in line:
+            continue
+        key, value = line.split("=", 1)
+        out[key.lstrip("+")] = value
+    return out
+
+
+def _last_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[-1] if lines else "(empty FAILED.txt)"
+
+
+def load_run(path: Path) -> Run | None:
+    """A training run's record; None for other Hydra folders (evaluate.py's runs)."""
+    hydra_dir = path / ".hydra"
+    config = OmegaConf.load(hydra_dir / "config.yaml")
+    if "train" not in config or "backbone" not in config:
+        return None
+    overrides = (
+        OmegaConf.load(hydra_dir / "overrides.yaml") if (hydra_dir / "overrides.yaml").exists() else []
+    )
+    choices: dict[str, str] = {}
+    if (hydra_dir / "hydra.yaml").exists():
+        runtime = OmegaConf.load(hydra_dir / "hydra.yaml").hydra.get("runtime", {})
+        choices = {
+            str(k): str(v)
+            for k, v in OmegaConf.to_container(runtime.get("choices", {})).items()
+            if not str(k).startswith("hydra/") and v is not None
+        }
+    experiment = config.get("experiment_name") or "runs"
+    metrics_file, summary_file, failed_file = (
+        path / "metrics.json",
+        path / "eval" / "summary.json",
+        path / "FAILED.txt",
+    )
+    metrics = json.loads(metrics_file.read_text()) if metrics_file.exists() else None
+    run = Run(path, str(experiment), parse_overrides(list(overrides)), choices, config, "incomplete")
+    run.metrics = metrics
+    if failed_file.exists():
+        run.status, run.error = "failed", _last_line(failed_file.read_text())
+    elif summary_file.exists():
+        run.status, run.summary = "ok", json.loads(summary_file.read_text())
+    elif metrics is not None:
+        run.status = "no_eval"
+    return run
+
+
+def find_runs(root: str | Path) -> list[Run]:
+    """Every training run under ``root`` (``root`` itself may be one), in path order."""
+    root = Path(root).expanduser()
+    if not root.is_dir():
+        raise NoRunsError(f"{root} is not a folder (give a multirun/... or outputs/... folder)")
+    runs = []
+    for dirpath, dirnames, _ in os.walk(root):
+        here = Path(dirpath)
+        if (here / ".hydra" / "config.yaml").is_file():
+            run = load_run(here)
+            if run is not None:
+                runs.append(run)
+        dirnames[:] = sorted(d for d in dirnames if d not in RUN_PARTS)
+    if not runs:
+        raise NoRunsError(
+            f"no training runs under {root}: a run is a folder with .hydra/config.yaml, as "
+            f"`python train.py` (or -m for a multirun) writes"
+        )
+    return sorted(runs, key=lambda r: str(r.path))
+
+
+def _ignored(key: str) -> bool:
+    return key in IGNORED_KEYS or key.startswith(IGNORED_PREFIXES)
+
+
+def row_keys(runs: Sequence[Run]) -> list[str]:
+    """The override keys whose values differ between the runs: what the experiment compares."""
+    keys: list[str] = []
+    for run in runs:
+        keys += [k for k in run.overrides if k not in keys]
+    varying = [
+        k
+        for k in keys
+        if not _ignored(k) and k not in TASK_KEYS | SEED_KEYS and len({r.value(k) for r in runs}) > 1
+    ]
+    numeric = [k for k in varying if all(_number(r.value(k)) is not None for r in runs)]
+    ranked = sorted(
+        (k for k in varying if k not in numeric),
+        key=lambda k: KEY_PRIORITY.index(k) if k in KEY_PRIORITY else len(KEY_PRIORITY),
+    )
+    return ranked + numeric
+
+
+def _number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _sort_key(key: str, value: str) -> tuple:
+    order = VALUE_ORDER.get(key, ())
+    if value in order:
+        return (0, order.index(value), "")
+    number = _number(value)
+    return (1, number, "") if number is not None else (2, 0.0, value)
+
+
+def row_label(params: dict[str, str]) -> str:
+    """Paper names where there are some (VLA-RGB, OmniVLA, SmolVLA, Pretrained OmniVLA, 25 demos)."""
+    params = dict(params)
+    parts = []
+    if "adapt.init" in params and "representation" in params:
+        method = METHOD_LABELS.get((params["adapt.init"], params["representation"]))
+        if method:
+            parts.append(method)
+            params.pop("adapt.init"), params.pop("representation")
+    for key, value in params.items():
+        if key in VALUE_LABELS and value in VALUE_LABELS[key]:
+            parts.append(VALUE_LABELS[key][value])
+        elif key == "data.episodes_per_task":
+            parts.append(f"{value} demos")
+        else:
+            parts.append(f"{key}={value}")
+    return ", ".join(parts) or "all runs"
+
+
+def _mean(values: Sequence[float]) -> float:
+    return sum(values) / len(values)
+
+
+def task_columns(runs: Sequence[Run]) -> list[str]:
+    tasks = {t for r in runs for t in (r.summary or {}) if t != "all"}
+    return [t for t in TASK_ORDER if t in tasks] + sorted(tasks - set(TASK_ORDER))
+
+
+def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
+    """Rows (the compared settings) x task columns, each cell the mean over the runs in it."""
+    evaluated = [r for r in runs if r.status == "ok"]
+    keys = row_keys(evaluated or runs)  # a failed run's extra override does not split the table
+    tasks = task_columns(evaluated)
+    rows: dict[tuple[str, ...], dict[str, Any]] = {}
+    for run in evaluated:
+        values = tuple(run.value(k) for k in keys)
+        row = rows.setdefault(values, {"params": dict(zip(keys, values, strict=True)), "runs": []})
+        row["runs"].append(run)
+    out_rows = []
+    for values in sorted(rows, key=lambda vs: [_sort_key(k, v) for k, v in zip(keys, vs, strict=True)]):
+        row = rows[values]
+        cells = {}
+        for task in tasks:
+            found = [r.summary[task] for r in row["runs"] if task in r.summary]
+            if not found:
+                continue
+            cells[task] = {m: _mean([f[m] for f in found]) for m in METRICS if all(m in f for f in found)}
+            cells[task] |= {"trials": sum(int(f.get("trials", 0)) for f in found), "runs": len(found)}
+        average = {
+            m: _mean([c[m] for c in cells.values()])
+            for m in METRICS
+            if cells and all(m in c for c in cells.values())
+        }
+        out_rows.append(
+            {
+                "label": row_label(row["params"]),
+                "params": row["params"],
+                "cells": cells,
+                "average": average,
+                "run_dirs": [str(r.path) for r in row["runs"]],
+            }
+        )
+    x_key = next((k for k in keys if all(_number(r.value(k)) is not None for r in evaluated)), None)
+    fixed = {
+        k: v
+        for k, v in (evaluated or runs)[0].choices.items()
+        if k != "experiment" and all(r.choices.get(k) == v for r in evaluated or runs)
+    }
+    return {
+        "row_keys": keys,
+        "tasks": tasks,
+        "rows": out_rows,
+        "x_key": x_key if x_key and len({r.value(x_key) for r in evaluated}) > 1 else None,
+        "fixed": fixed,
+        "trials": sorted({c["trials"] // c["runs"] for row in out_rows for c in row["cells"].values()}),
+        "counts": {s: sum(r.status == s for r in runs) for s in ("ok", "failed", "no_eval", "incomplete")},
+    }
+
+
+def build_report(runs: Sequence[Run], root: str | Path) -> dict[str, Any]:
+    groups: dict[str, list[Run]] = {}
+    for run in runs:
+        groups.setdefault(run.experiment, []).append(run)
+    return {
+        "root": str(root),
+        "experiments": {name: experiment_table(group) for name, group in groups.items()},
+        "runs": [
+            {
+                "path": str(r.path),
+                "experiment": r.experiment,
+                "status": r.status,
+                "overrides": r.overrides,
+                "error": r.error,
+                "metrics": r.metrics,
+            }
+            for r in runs
+        ],
+    }
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def _task_name(task: str) -> str:
+    return TASK_NAMES.get(task, task)
+
+
+def main_table(table: dict[str, Any]) -> str:
+    """Table I / II layout: success rate per task and average, then task score per task and average."""
+    tasks = table["tasks"]
+    names = [*map(_task_name, tasks), "Average"]
+    head = " / ".join(table["row_keys"]) or "runs"
+    lines = [
+        f"| {head} | "
+        + " | ".join(f"{n} SR" for n in names)
+        + " | "
+        + " | ".join(f"{n} score" for n in names)
+        + " |",
+        "| --- |" + " ---: |" * (2 * len(names)),
+    ]
+    for row in table["rows"]:
+        cells = [row["cells"].get(t) for t in tasks] + [row["average"] or None]
+        rates = [_pct(c["success_rate"]) if c and "success_rate" in c else "–" for c in cells]
+        scores = [f"{c['task_score']:.2f}" if c and "task_score" in c else "–" for c in cells]
+        lines.append(f"| {row['label']} | " + " | ".join(rates + scores) + " |")
+    return "\n".join(lines)
+
+
+def stage_table(table: dict[str, Any]) -> str:
+    """Table III layout: stage 1 (right object) and stage 2 (manipulation done) rates per task."""
+    tasks = table["tasks"]
+    head = " / ".join(table["row_keys"]) or "runs"
+    columns = [f"{_task_name(t)} stage {s}" for t in tasks for s in (1, 2)]
+    lines = [f"| {head} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
+    for row in table["rows"]:
+        values = []
+        for task in tasks:
+            cell = row["cells"].get(task)
+            values += [_pct(cell[m]) if cell and m in cell else "–" for m in ("stage1_rate", "stage2_rate")]
+        lines.append(f"| {row['label']} | " + " | ".join(values) + " |")
+    return "\n".join(lines)
+
+
+def markdown(report: dict[str, Any], plots: dict[str, list[str]]) -> str:
+    runs = report["runs"]
+    count = {s: sum(r["status"] == s for r in runs) for s in ("ok", "failed", "no_eval", "incomplete")}
+    out = [
+        "# OmniVLA evaluation report",
+        "",
+        f"`{report['root']}`: {len(runs)} runs — {count['ok']} evaluated, {count['failed']} failed, "
+        f"{count['no_eval']} without evaluation, {count['incomplete']} incomplete.",
+        "SR: success rate (stage 2 done); task score: 0.5 for the right object + 0.5 for the manipulation; "
+        "Average: the mean over the task columns.",
+    ]
+    for name, table in report["experiments"].items():
+        out += ["", f"## {name}", ""]
+        counts = table["counts"]
+        info = [f"{sum(counts.values())} runs ({counts['ok']} evaluated)"]
+        if table["row_keys"]:
+            info.append(f"rows: {', '.join(table['row_keys'])}")
+        if table["trials"]:
+            info.append(f"trials per task: {', '.join(map(str, table['trials']))}")
+        if table["fixed"]:
+            info.append("fixed: " + ", ".join(f"{k}={v}" for k, v in table["fixed"].items()))
+        out.append("; ".join(info) + ".")
+        if not table["rows"]:
+            out += ["", "No evaluated run (eval/summary.json) in this experiment."]
+            continue
+        out += ["", "Success rate and task score:", "", main_table(table), ""]
+        out += ["Per-stage success rate:", "", stage_table(table)]
+        for png in plots.get(name, []):
+            out += ["", f"![{name}]({png})"]
+    listed = [
+        ("Failed runs", "failed", lambda r: f"- `{r['path']}`: {r['error']}"),
+        (
+            "Runs without evaluation",
+            "no_eval",
+            lambda r: f"- `{r['path']}` (metrics.json, no eval/summary.json)",
+        ),
+        ("Incomplete runs", "incomplete", lambda r: f"- `{r['path']}` (no metrics.json: running or killed)"),
+    ]
+    for title, status, line in listed:
+        chosen = [r for r in runs if r["status"] == status]
+        if chosen:
+            out += ["", f"## {title}", "", *map(line, chosen)]
+    return "\n".join(out) + "\n"
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
+
+
+# Plots are drawn with OpenCV, as loss.png is (omnivla.training.plots): no plotting library needed.
+PALETTE = [
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+]  # fmt: skip
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+INK, GRID = (0, 0, 0), (225, 225, 225)
+
+
+def _text(img: np.ndarray, text: str, xy: tuple[int, int], scale: float = 0.4, colour=INK) -> None:
+    cv2.putText(img, text, xy, FONT, scale, colour, 1, cv2.LINE_AA)
+
+
+def _percent_axes(img: np.ndarray, box: tuple[int, int, int, int], title: str) -> None:
+    """Frame, 0-100 % gridlines with labels, title above."""
+    x0, y0, x1, y1 = box
+    for pct in range(0, 101, 25):
+        y = int(round(y1 - pct / 100 * (y1 - y0)))
+        cv2.line(img, (x0, y), (x1, y), GRID, 1)
+        _text(img, f"{pct}%", (max(x0 - 38, 0), y + 4), 0.35)
+    cv2.rectangle(img, (x0, y0), (x1, y1), (150, 150, 150), 1)
+    _text(img, title, (x0, y0 - 8), 0.45)
+
+
+def _legend(img: np.ndarray, labels: Sequence[str], x: int, y: int) -> None:
+    for i, label in enumerate(labels):
+        colour = PALETTE[i % len(PALETTE)]
+        cv2.rectangle(img, (x, y + 16 * i - 8), (x + 10, y + 16 * i + 2), colour, -1)
+        _text(img, label, (x + 16, y + 16 * i + 1), 0.38)
+
+
+def bar_chart(columns: Sequence[str], series: dict[str, Sequence[float | None]], title: str) -> np.ndarray:
+    """Grouped bars: one group per column (task), one bar per series (method), success rate in [0, 1]."""
+    legend_w = 34 + max(cv2.getTextSize(label, FONT, 0.38, 1)[0][0] for label in series)
+    w, h = max(360, 70 + 110 * len(columns) + legend_w), 300
+    img = np.full((h, w, 3), 255, np.uint8)
+    box = (50, 30, w - legend_w - 10, h - 34)
+    _percent_axes(img, box, title)
+    group_w = (box[2] - box[0]) / len(columns)
+    bar_w = 0.8 * group_w / len(series)
+    for j, column in enumerate(columns):
+        left = box[0] + j * group_w + 0.1 * group_w
+        for i, values in enumerate(series.values()):
+            value = values[j]
+            if value is None:
+                continue
+            top = int(round(box[3] - value * (box[3] - box[1])))
+            a = int(round(left + i * bar_w))
+            cv2.rectangle(img, (a, top), (int(round(a + bar_w)) - 1, box[3]), PALETTE[i % len(PALETTE)], -1)
+        _text(img, column, (int(box[0] + j * group_w + 4), box[3] + 16), 0.38)
+    _legend(img, list(series), box[2] + 12, box[1] + 10)
+    return img
+
+
+def line_chart(
+    panels: dict[str, dict[str, list[tuple[float, float]]]], x_label: str, title: str
+) -> np.ndarray:
+    """One panel per task: success rate in [0, 1] against x, one line per series (Fig. 6 style)."""
+    labels = list(dict.fromkeys(label for lines in panels.values() for label in lines))
+    panel_w, h = 360, 300
+    img = np.full((h, panel_w * len(panels), 3), 255, np.uint8)
+    xs = [x for lines in panels.values() for points in lines.values() for x, _ in points]
+    lo, hi = min(xs), max(xs) if max(xs) > min(xs) else min(xs) + 1
+    for p, (task, lines) in enumerate(panels.items()):
+        box = (p * panel_w + 50, 30, p * panel_w + panel_w - 15, h - 70)
+        _percent_axes(img, box, f"{title}: {task}")
+
+        def px(x: float, y: float, box=box) -> tuple[int, int]:
+            u = box[0] + 8 + (x - lo) / (hi - lo) * (box[2] - box[0] - 16)
+            return int(round(u)), int(round(box[3] - y * (box[3] - box[1])))
+
+        for x in sorted(set(xs)):
+            u, _ = px(x, 0)
+            _text(img, f"{x:g}", (u - 6, box[3] + 14), 0.35)
+        _text(img, x_label, (box[0], box[3] + 30), 0.38)
+        for label, points in lines.items():
+            colour = PALETTE[labels.index(label) % len(PALETTE)]
+            pts = [px(x, y) for x, y in sorted(points)]
+            cv2.polylines(img, [np.array(pts, np.int32)], False, colour, 2, cv2.LINE_AA)
+            for pt in pts:
+                cv2.circle(img, pt, 3, colour, -1, cv2.LINE_AA)
+        if p == 0:
+            _legend(img, labels, box[0], box[3] + 48)
+    return img
+
+
+def write_plots(report: dict[str, Any], out_dir: Path) -> dict[str, list[str]]:
+    """Per experiment a grouped bar chart of success rates, and success against a numeric swept value."""
+    written: dict[str, list[str]] = {}
+    for name, table in report["experiments"].items():
+        rows, tasks = table["rows"], table["tasks"]
+        if not rows or not tasks:
+            continue
+        series = {}
+        for row in rows:
+            cells = [row["cells"].get(t) for t in tasks] + [row["average"]]
+            series[row["label"]] = [c["success_rate"] if c and "success_rate" in c else None for c in cells]
+        path = write_png(
+            out_dir / f"{_safe(name)}_success.png",
+            bar_chart([*map(_task_name, tasks), "Average"], series, f"{name}: success rate"),
+        )
+        files = [path.name]
+        x_key = table["x_key"]
+        if x_key:
+            panels: dict[str, dict[str, list[tuple[float, float]]]] = {}
+            for task in tasks:
+                lines = panels.setdefault(_task_name(task), {})
+                for row in rows:
+                    cell = row["cells"].get(task)
+                    if cell and "success_rate" in cell:
+                        others = {k: v for k, v in row["params"].items() if k != x_key}
+                        point = (float(row["params"][x_key]), cell["success_rate"])
+                        lines.setdefault(row_label(others), []).append(point)
+            x_label = "demonstrations" if x_key == "data.episodes_per_task" else x_key
+            path = write_png(
+                out_dir / f"{_safe(name)}_success_vs_{_safe(x_key.rsplit('.', 1)[-1])}.png",
+                line_chart(panels, x_label, name),
+            )
+            files.append(path.name)
+        written[name] = files
+    return written
+
+
+def write_report(root: str | Path, out_dir: str | Path | None = None) -> Path:
+    """report.md, report.json and the plots for every run under ``root``; returns report.md's path."""
+    root = Path(root).expanduser()
+    runs = find_runs(root)
+    out = Path(out_dir) if out_dir is not None else root / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    report = build_report(runs, root)
+    plots = write_plots(report, out)
+    report["plots"] = plots
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    (out / "report.md").write_text(markdown(report, plots))
+    return out / "report.md"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m omnivla.eval.report", description=__doc__.split("\n")[0])
+    parser.add_argument("root", help="a multirun/<date>/<time> folder, or outputs/ (searched recursively)")
+    parser.add_argument("-o", "--out", default=None, help="report folder (default: <root>/report)")
+    args = parser.parse_args(argv)
+    try:
+        path = write_report(args.root, args.out)
+    except NoRunsError as exc:
+        sys.exit(f"error: {exc}")
+    print(path.read_text())
+    print(f"written: {path} (+ report.json, plots)")
+
+
+if __name__ == "__main__":
+    main()
