@@ -11,6 +11,7 @@ missing_sensor: error  # or blank
 sim: tabletop          # tabletop (lightweight, fast) | mujoco (the SO-101 benchmark)
 shift: null            # mujoco only: drink | foam | towel (the paper's generalisation study)
 prompt_refresh_s: null # e.g. 2.0: the checkpoint's prompter runs in a background thread, as on the robot
+segment_every: null    # e.g. 3: the checkpoint's segmenter runs every 3rd control step, masks held between
 
 hydra:
   run:

@@ -165,3 +165,26 @@ def test_evaluate_refreshes_prompts_in_the_background_then_stops(checkpoint, tmp
     assert type(wrapper).__name__ == "RefreshingPrompter"
     assert threads and all(not t.is_alive() for t in threads)  # started during rollouts, stopped at the end
     assert wrapper.refresher._thread is None
+
+
+def test_evaluate_segments_at_a_lower_rate_than_control(checkpoint, tmp_path, monkeypatch):
+    """segment_every=3: the checkpoint's segmenter runs on every third control step of a rollout."""
+    from omnivla.eval import evaluate as ev
+    from omnivla.registry import SEGMENTERS
+    from omnivla_plugins.segmenters.periodic import PeriodicSegmenter
+
+    calls = {"outer": 0, "inner": 0}
+    outer, inner_cls = PeriodicSegmenter.segment, type(SEGMENTERS.build("oracle"))
+    inner = inner_cls.segment
+
+    def count(key, fn):
+        def wrapped(self, *args, **kwargs):
+            calls[key] += 1
+            return fn(self, *args, **kwargs)
+
+        return wrapped
+
+    monkeypatch.setattr(PeriodicSegmenter, "segment", count("outer", outer))
+    monkeypatch.setattr(inner_cls, "segment", count("inner", inner))
+    ev.evaluate(eval_cfg(checkpoint, trials=1, max_steps=6, videos=0, segment_every=3), tmp_path)
+    assert calls["outer"] >= 6 and calls["inner"] == -(-calls["outer"] // 3)

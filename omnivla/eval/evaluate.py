@@ -108,6 +108,10 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     check_sensors(policy, tasks)
     if cfg.get("prompt_refresh_s"):
         refresh_prompts(policy, float(cfg.prompt_refresh_s))
+    if cfg.get("segment_every") and int(cfg.segment_every) > 1:
+        from omnivla_plugins.segmenters.periodic import PeriodicSegmenter
+
+        policy.pipeline.segmenter = PeriodicSegmenter(policy.pipeline.segmenter, int(cfg.segment_every))
     sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"))
     check_action_space(policy, sim, sim_name)
     results = []
