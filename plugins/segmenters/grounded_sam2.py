@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from omnivla.perception import masks as mask_ops
-from omnivla.perception.segmenter import Segmenter
+from omnivla.perception.segmenter import SENSOR_NAME_KEY, Segmenter
 from omnivla.registry import SEGMENTERS
 
 log = logging.getLogger(__name__)
@@ -135,13 +135,10 @@ class GroundedSAM2Segmenter(Segmenter):
             device = (
                 self.device if self.device != "auto" else ("cuda" if torch.cuda.is_available() else "cpu")
             )
-            dtype = {"auto": torch.bfloat16 if device.startswith("cuda") else torch.float32}.get(
-                self.dtype, getattr(torch, str(self.dtype), None)
-            )
-            if not isinstance(dtype, torch.dtype):
-                raise ValueError(
-                    f"segmenter.dtype must be auto, float32, float16 or bfloat16, got {self.dtype}"
-                )
+            if self.dtype == "auto":
+                dtype = torch.bfloat16 if device.startswith("cuda") else torch.float32
+            else:
+                dtype = getattr(torch, self.dtype)  # one of float32, float16, bfloat16 (checked in __init__)
             det_path, sam_path = self.preflight()
             dino = GroundingDinoForObjectDetection.from_pretrained(det_path).to(device, dtype).eval()
             sam = Sam2Model.from_pretrained(sam_path).to(device, dtype).eval()
@@ -171,10 +168,11 @@ class GroundedSAM2Segmenter(Segmenter):
         boxes = out.pred_boxes.float().cpu()  # (B, Q, 4) cx, cy, w, h in [0, 1]
         result = []
         for b, (rgb, ps, text) in enumerate(zip(rgbs, phrases, texts, strict=True)):
-            spans = _phrase_token_spans(processor.tokenizer, text, ps, probs.shape[-1])
-            if not spans:
+            found = _phrase_token_spans(processor.tokenizer, text, ps, probs.shape[-1])
+            if not found:
                 result.append([])
                 continue
+            phrase_of, spans = zip(*found, strict=True)
             score, which, keep = phrase_scores(probs[b], spans, self.box_threshold, self.text_threshold)
             h, w = rgb.shape[:2]
             cx, cy, bw, bh = boxes[b].unbind(-1)
@@ -185,7 +183,7 @@ class GroundedSAM2Segmenter(Segmenter):
             keep &= (xyxy[:, 2] > xyxy[:, 0]) & (xyxy[:, 3] > xyxy[:, 1])
             idx = keep.nonzero().flatten()
             idx = idx[nms(xyxy[idx], score[idx], self.nms_iou)][: self.max_objects]
-            result.append([(ps[int(which[i])], float(score[i]), xyxy[i].tolist()) for i in idx])
+            result.append([(ps[phrase_of[int(which[i])]], float(score[i]), xyxy[i].tolist()) for i in idx])
         return result
 
     def masks_from_boxes(self, rgbs: Sequence[np.ndarray], detections: Sequence[list[tuple]]) -> list[list]:
@@ -280,7 +278,7 @@ class GroundedSAM2Segmenter(Segmenter):
         return self.segment_batch([rgb], [phrases], [observation])[0]
 
     def segment_batch(self, rgbs, phrases, observations=None) -> list[np.ndarray]:
-        stream = str(((observations or [None])[0] or {}).get("omnivla.sensor", "default"))
+        stream = str(((observations or [None])[0] or {}).get(SENSOR_NAME_KEY, "default"))
         objects = self.segment_objects(rgbs, phrases, stream)
         return [self._union(rgb, objs) for rgb, objs in zip(rgbs, objects, strict=True)]
 
@@ -300,11 +298,15 @@ def phrase_scores(probs, spans, box_threshold: float, text_threshold: float):
     return score, which, (score >= box_threshold) & whole.any(dim=1)
 
 
-def _phrase_token_spans(tokenizer, text: str, phrases: Sequence[str], max_len: int) -> list[list[int]]:
-    """Token positions of each phrase in ``text`` (``"a. b."``), from the fast tokenizer's offsets."""
+def _phrase_token_spans(
+    tokenizer, text: str, phrases: Sequence[str], max_len: int
+) -> list[tuple[int, list[int]]]:
+    """(phrase index, token positions) of each phrase in ``text`` (``"a. b."``) that has tokens within
+    ``max_len``, from the fast tokenizer's offsets; a phrase without tokens is left out, keeping the others'
+    indices."""
     enc = tokenizer(text, return_offsets_mapping=True)
     spans, start = [], 0
-    for p in phrases:
+    for k, p in enumerate(phrases):
         p = p.strip().lower()
         lo = text.find(p, start)
         hi = lo + len(p)
@@ -315,7 +317,7 @@ def _phrase_token_spans(tokenizer, text: str, phrases: Sequence[str], max_len: i
             if b > a and a >= lo and b <= hi and t < max_len
         ]
         if idx:
-            spans.append(idx)
+            spans.append((k, idx))
     return spans
 
 

@@ -154,3 +154,18 @@ def test_text_threshold_requires_the_whole_phrase():
     assert which[1].item() == 1 and score[1].item() == pytest.approx(0.7)
     _, which, keep = phrase_scores(probs, spans, box_threshold=0.35, text_threshold=0.05)
     assert keep.tolist() == [True, True] and which[0].item() == 0
+
+
+def test_phrase_spans_keep_phrase_indices_when_one_has_no_tokens(tiny):
+    """A phrase without tokens (empty) is skipped without shifting the later phrases' indices."""
+    from transformers import AutoProcessor
+
+    from omnivla_plugins.segmenters.grounded_sam2 import _phrase_token_spans
+
+    tokenizer = AutoProcessor.from_pretrained(tiny[0]).tokenizer
+    phrases = ["drink can", "", "bowl"]
+    text = ". ".join(phrases) + "."
+    found = _phrase_token_spans(tokenizer, text, phrases, 256)
+    assert [k for k, _ in found] == [0, 2]
+    offsets = tokenizer(text, return_offsets_mapping=True)["offset_mapping"]
+    assert "".join(text[offsets[t][0] : offsets[t][1]] for t in found[1][1]) == "bowl"
