@@ -113,11 +113,7 @@ def add_sensor_streams(
     load_frame(files[0][0], sensors)  # the first file is checked before anything is written
     features = {k: dict(v) for k, v in src.meta.features.items() if k not in AUTO_COLUMNS}
     for sensor in sensors.values():
-        features[sensor.raw_key] = {
-            "dtype": "float32",
-            "shape": tuple(sensor.raw_spec().shape),
-            "names": None,
-        }
+        features[sensor.raw_key] = sensor.raw_spec().feature()
     out_root = Path(out_root)
     tmp = out_root.with_name(out_root.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)

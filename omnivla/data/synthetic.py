@@ -12,7 +12,7 @@ import hashlib
 import json
 import logging
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -55,19 +55,31 @@ def episode_seed(spec: SyntheticSpec, repeat: int, task: str) -> int:
     return spec.seed * 100_003 + len(spec.tasks) * repeat + spec.tasks.index(task)
 
 
-def dataset_features(sensors: dict, image_size: tuple[int, int]) -> dict[str, dict]:
-    """LeRobotDataset feature spec: top RGB camera, state, action, raw sensor streams, object labels."""
+def dataset_features(
+    sensors: dict,
+    image_size: tuple[int, int],
+    cameras: Sequence[str] = (RGB_KEY,),
+    state_names: Sequence[str] = STATE_NAMES,
+) -> dict[str, dict]:
+    """LeRobotDataset feature spec of a simulator's episodes: cameras, state, action (same names), object
+    labels, raw sensor streams."""
     h, w = image_size
+    n = len(state_names)
     features = {
-        RGB_KEY: {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]},
-        "observation.state": {"dtype": "float32", "shape": (4,), "names": STATE_NAMES},
-        "action": {"dtype": "float32", "shape": (4,), "names": STATE_NAMES},
+        key: {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        for key in cameras
+    }
+    features |= {
+        "observation.state": {"dtype": "float32", "shape": (n,), "names": list(state_names)},
+        "action": {"dtype": "float32", "shape": (n,), "names": list(state_names)},
         OBJECT_LABELS_KEY: {"dtype": "uint8", "shape": (h, w), "names": ["height", "width"]},
     }
-    for sensor in sensors.values():
-        spec = sensor.raw_spec()
-        features[sensor.raw_key] = {"dtype": spec.dtype, "shape": tuple(spec.shape), "names": None}
-    return features
+    return features | {sensor.raw_key: sensor.raw_spec().feature() for sensor in sensors.values()}
+
+
+def build_sensors(spec) -> dict:
+    """The spec's sensors with its simulation parameters (``sensor_params``)."""
+    return {name: SENSORS.build(name, **spec.sensor_params.get(name, {})) for name in spec.sensors}
 
 
 def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
@@ -76,7 +88,7 @@ def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
 
     from omnivla.sim.tabletop import TabletopSim
 
-    sensors = {name: SENSORS.build(name, **spec.sensor_params.get(name, {})) for name in spec.sensors}
+    sensors = build_sensors(spec)
     sim = TabletopSim(sensors, image_size=spec.image_size, episode_length=spec.episode_length, fps=spec.fps)
     dataset = LeRobotDataset.create(
         repo_id=repo_id,
@@ -122,9 +134,16 @@ def ensure_generated(
     with open(root.with_name(root.name + ".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (root / "meta" / "info.json").exists():
-            tmp = root.with_name(root.name + ".partial")
-            shutil.rmtree(tmp, ignore_errors=True)
             log.info("generating %s into %s", name, root)
-            write(tmp, repo_id)
-            tmp.rename(root)
+            write_aside(root, lambda tmp: write(tmp, repo_id))
     return repo_id, root
+
+
+def write_aside(root: Path, write: Callable[[Path], object]) -> Path:
+    """``write(<root>.partial)``, then rename it to ``root``: readers never see a half-written dataset, and
+    a leftover from an interrupted run is cleared first."""
+    tmp = root.with_name(root.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    write(tmp)
+    tmp.rename(root)
+    return root

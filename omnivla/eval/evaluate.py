@@ -82,7 +82,7 @@ def refresh_prompts(policy, period_s: float) -> None:
 
 def check_action_space(policy, sim, sim_name: str) -> None:
     """A policy trained on one simulator's actions cannot drive another's (gripper xyz vs joint targets)."""
-    want = sim.action_bounds()[0].shape[0] if hasattr(sim, "action_bounds") else 4
+    want = sim.action_bounds()[0].shape[0]
     have = policy.policy.config.output_features["action"].shape[0]
     if have != want:
         raise ValueError(

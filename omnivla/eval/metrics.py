@@ -29,6 +29,10 @@ class TrialResult:
         return asdict(self) | {"score": self.score}
 
 
+#: the paper's per-task metrics in a summary (what reports and training runs' metrics.json carry)
+METRIC_KEYS = ("success_rate", "task_score", "stage1_rate", "stage2_rate")
+
+
 def summarize(trials: Sequence[TrialResult]) -> dict[str, dict[str, float]]:
     """Metrics per task (and ``all``): trials, success rate, task score, stage-1/2 rates, mean steps."""
     groups: dict[str, list[TrialResult]] = {}
@@ -39,12 +43,13 @@ def summarize(trials: Sequence[TrialResult]) -> dict[str, dict[str, float]]:
     out = {}
     for task, ts in groups.items():
         n = len(ts)
+        success = sum(t.success for t in ts) / n  # stage 2 done is the task's success
         out[task] = {
             "trials": n,
-            "success_rate": sum(t.success for t in ts) / n,
+            "success_rate": success,
             "task_score": sum(t.score for t in ts) / n,
             "stage1_rate": sum(t.right_object for t in ts) / n,
-            "stage2_rate": sum(t.success for t in ts) / n,
+            "stage2_rate": success,
             "mean_steps": sum(t.steps for t in ts) / n,
             "clipped_actions": sum(t.clipped_actions for t in ts),
             "failed_nonfinite": sum(t.nonfinite_actions > 0 for t in ts),

@@ -17,7 +17,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 from omegaconf import OmegaConf
 
+from omnivla.eval.metrics import METRIC_KEYS
 from omnivla.perception.preview import write_png
 
 # Overrides that pick the task (the column) rather than the method (the row).
@@ -56,7 +57,8 @@ METHOD_LABELS = {
     ("pretrained", "masked"): "Pretrained OmniVLA",
 }
 KEY_PRIORITY = ("adapt.init", "backbone", "representation")
-METRICS = ("success_rate", "task_score", "stage1_rate", "stage2_rate")
+#: a run's status: evaluated, failed (FAILED.txt), trained without eval, or unfinished
+STATUSES = ("ok", "failed", "no_eval", "incomplete")
 
 
 class NoRunsError(FileNotFoundError):
@@ -74,7 +76,6 @@ class Run:
     summary: dict[str, dict[str, float]] | None = None
     metrics: dict[str, float] | None = None
     error: str | None = None
-    params: dict[str, str] = field(default_factory=dict)
 
     def value(self, key: str) -> str:
         """The run's setting for ``key``: its override, its group choice, or its config value."""
@@ -251,11 +252,11 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
             found = [r.summary[task] for r in row["runs"] if task in r.summary]
             if not found:
                 continue
-            cells[task] = {m: _mean([f[m] for f in found]) for m in METRICS if all(m in f for f in found)}
+            cells[task] = {m: _mean([f[m] for f in found]) for m in METRIC_KEYS if all(m in f for f in found)}
             cells[task] |= {"trials": sum(int(f.get("trials", 0)) for f in found), "runs": len(found)}
         average = {
             m: _mean([c[m] for c in cells.values()])
-            for m in METRICS
+            for m in METRIC_KEYS
             if cells and all(m in c for c in cells.values())
         }
         out_rows.append(
@@ -280,7 +281,7 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
         "x_key": x_key if x_key and len({r.value(x_key) for r in evaluated}) > 1 else None,
         "fixed": fixed,
         "trials": sorted({c["trials"] // c["runs"] for row in out_rows for c in row["cells"].values()}),
-        "counts": {s: sum(r.status == s for r in runs) for s in ("ok", "failed", "no_eval", "incomplete")},
+        "counts": {s: sum(r.status == s for r in runs) for s in STATUSES},
     }
 
 
@@ -351,7 +352,7 @@ def stage_table(table: dict[str, Any]) -> str:
 
 def markdown(report: dict[str, Any], plots: dict[str, list[str]]) -> str:
     runs = report["runs"]
-    count = {s: sum(r["status"] == s for r in runs) for s in ("ok", "failed", "no_eval", "incomplete")}
+    count = {s: sum(r["status"] == s for r in runs) for s in STATUSES}
     out = [
         "# OmniVLA evaluation report",
         "",

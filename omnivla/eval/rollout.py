@@ -16,10 +16,7 @@ import cv2
 import numpy as np
 
 from omnivla.eval.metrics import TrialResult
-from omnivla.sim.tabletop import RGB_KEY, TabletopSim
-
-#: z range of the gripper command (m); x/y come from the simulator's workspace, opening is [0, 1]
-Z_RANGE = (0.0, 0.35)
+from omnivla.sim.tabletop import TabletopSim
 
 
 class Actor(Protocol):
@@ -47,17 +44,6 @@ class ExpertActor:
         return self._traj[min(self._t, len(self._traj) - 1)]
 
 
-def action_bounds(sim) -> tuple[np.ndarray, np.ndarray]:
-    """The simulator's action box (its own ``action_bounds()``, else the tabletop's gripper box)."""
-    if hasattr(sim, "action_bounds"):
-        return sim.action_bounds()
-    w = sim.workspace
-    return (
-        np.array([w.xmin, w.ymin, Z_RANGE[0], 0.0], np.float32),
-        np.array([w.xmax, w.ymax, Z_RANGE[1], 1.0], np.float32),
-    )
-
-
 def run_trial(
     actor: Actor, sim: TabletopSim, task: str, seed: int, max_steps: int, video: str | Path | None = None
 ) -> TrialResult:
@@ -66,16 +52,14 @@ def run_trial(
     try:
         return _run(actor, sim, live, task, seed, max_steps, video)
     finally:
-        if hasattr(live, "close"):  # MuJoCo's renderers
-            live.close()
+        live.close()
 
 
 def _run(actor, sim, live, task: str, seed: int, max_steps: int, video) -> TrialResult:
     if hasattr(actor, "start_episode"):
         actor.start_episode(task, seed)
     actor.reset()
-    low, high = action_bounds(sim)
-    rgb_key = getattr(sim, "rgb_key", RGB_KEY)
+    low, high = sim.action_bounds()
     result = TrialResult(task=task, seed=seed, steps=0, right_object=False, success=False)
     frames: list[np.ndarray] = []
     live.command(live.state)  # the episode's first observation, at the home pose
@@ -83,7 +67,7 @@ def _run(actor, sim, live, task: str, seed: int, max_steps: int, video) -> Trial
         observation = live.observation()
         action = np.asarray(actor.select_action(observation), dtype=np.float32).reshape(-1)
         if video is not None:
-            frames.append(_video_frame(observation[rgb_key], getattr(actor, "last_images", {})))
+            frames.append(_video_frame(observation[sim.rgb_key], getattr(actor, "last_images", {})))
         if action.shape != low.shape or not np.isfinite(action).all():
             result.nonfinite_actions += 1
             result.failure = f"non-finite or malformed action at step {step}: {action.tolist()}"

@@ -53,6 +53,10 @@ class RawSpec:
     shape: tuple[int, ...]
     dtype: str = "float32"
 
+    def feature(self) -> dict:
+        """The LeRobotDataset feature entry of the stream."""
+        return {"dtype": self.dtype, "shape": tuple(self.shape), "names": None}
+
 
 class SensorPlugin(ABC):
     """Base class of all sensors. Subclasses register with ``@SENSORS.register("name")``."""

@@ -21,9 +21,6 @@ from pathlib import Path
 from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
-from omnivla.perception.segmenter import OBJECT_LABELS_KEY
-from omnivla.registry import SENSORS
-
 log = logging.getLogger(__name__)
 
 
@@ -49,31 +46,25 @@ class MujocoSpec:
 
 
 def dataset_features(sim) -> dict[str, dict]:
+    from omnivla.data.synthetic import dataset_features as features
     from omnivla.sim.mujoco import so101
     from omnivla.sim.mujoco.env import camera_key
 
-    h, w = sim.image_size
-    features = {
-        camera_key(c): {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-        for c in sim.cameras
-    }
-    features |= {
-        "observation.state": {"dtype": "float32", "shape": (6,), "names": so101.FEATURE_NAMES},
-        "action": {"dtype": "float32", "shape": (6,), "names": so101.FEATURE_NAMES},
-        OBJECT_LABELS_KEY: {"dtype": "uint8", "shape": (h, w), "names": ["height", "width"]},
-    }
-    for sensor in sim.sensors.values():
-        spec = sensor.raw_spec()
-        features[sensor.raw_key] = {"dtype": spec.dtype, "shape": tuple(spec.shape), "names": None}
-    return features
+    cameras = [camera_key(c) for c in sim.cameras]
+    return features(sim.sensors, sim.image_size, cameras, so101.FEATURE_NAMES)
 
 
 def make_sim(spec: MujocoSpec):
+    from omnivla.data.synthetic import build_sensors
     from omnivla.sim.mujoco.env import MujocoSim
 
-    sensors = {name: SENSORS.build(name, **spec.sensor_params.get(name, {})) for name in spec.sensors}
     return MujocoSim(
-        sensors, spec.image_size, spec.episode_length, spec.fps, cameras=spec.cameras, shift=spec.shift
+        build_sensors(spec),
+        spec.image_size,
+        spec.episode_length,
+        spec.fps,
+        cameras=spec.cameras,
+        shift=spec.shift,
     )
 
 
@@ -178,12 +169,9 @@ def main(argv: list[str] | None = None) -> Path:
         root = Path(args.out).expanduser().resolve()
         if root.exists():
             raise SystemExit(f"out: {root} exists; choose a new folder (a dataset is never overwritten)")
-        tmp = root.with_name(root.name + ".partial")
-        import shutil
+        from omnivla.data.synthetic import write_aside
 
-        shutil.rmtree(tmp, ignore_errors=True)
-        record(spec, tmp, f"omnivla/{root.name}")
-        tmp.rename(root)
+        write_aside(root, lambda tmp: record(spec, tmp, f"omnivla/{root.name}"))
     else:
         _, root = ensure_mujoco_dataset(spec, "data")
     print(f"dataset: {root}")

@@ -43,6 +43,10 @@ class Workspace:
 
 
 WORKSPACE = Workspace()
+#: room temperature of both simulators' scenes (°C)
+AMBIENT_C = 24.0
+#: the ringing phone's tones (Hz), in both simulators
+PHONE_TONES_HZ = (2000.0, 2800.0, 3600.0)
 
 Shape = Literal["disc", "rect"]
 
@@ -268,3 +272,14 @@ def place_apart(
         if len(pts) == len(radii):
             return pts
     raise error(f"could not place {len(radii)} objects without overlap")
+
+
+def choose_hidden(rng: np.random.Generator, n: int, swap: bool) -> int:
+    """Which of ``n`` candidates holds the hidden state; ``swap`` moves it to the next one (same draws)."""
+    h = int(rng.integers(n))
+    return (h + 1) % n if swap else h
+
+
+def step_noise_seed(seed: int, t: int, task_index: int) -> int:
+    """The sensors' noise seed at step ``t`` of an episode (``Scene.noise_seed``)."""
+    return int(np.random.SeedSequence([seed, t, task_index]).generate_state(1)[0])

@@ -23,7 +23,18 @@ import cv2
 import numpy as np
 
 from omnivla.sensors.base import SensorPlugin
-from omnivla.sim.scene import WORKSPACE, Gripper, Scene, SceneObject, Workspace, place_apart
+from omnivla.sim.scene import (
+    AMBIENT_C,
+    PHONE_TONES_HZ,
+    WORKSPACE,
+    Gripper,
+    Scene,
+    SceneObject,
+    Workspace,
+    choose_hidden,
+    place_apart,
+    step_noise_seed,
+)
 
 TASKS = ("thermal", "mmwave", "acoustic")
 INSTRUCTIONS = {
@@ -35,10 +46,11 @@ RGB_KEY = "observation.images.top"
 LABELS_KEY = "observation.object_labels"
 
 HOME = (0.0, -0.27, 0.25, 1.0)
+#: z range of the gripper command (m); x/y come from the workspace, opening is [0, 1]
+Z_RANGE = (0.0, 0.35)
 TABLE_RGB = (120, 104, 88)
 #: where candidates are placed (inside every sensor's field of view)
 PLACEMENT = Workspace(xmin=-0.2, xmax=0.2, ymin=-0.15, ymax=0.2)
-AMBIENT_C = 24.0
 GRIPPABLE = {"thermal": "can", "mmwave": "lid", "acoustic": "cloth"}
 
 # Object kinds: footprint, height, look, radar amplitude. Temperatures and sounds are set per task.
@@ -81,7 +93,6 @@ _KINDS: dict[str, dict] = {
     },
     "phone": {"shape": "rect", "size": (0.03, 0.05), "z_top": 0.012, "rgb": None, "radar_amplitude": 0.3},
 }
-PHONE_TONES_HZ = (2000.0, 2800.0, 3600.0)
 
 
 @dataclass
@@ -123,6 +134,7 @@ class TabletopSim:
         self.episode_length = int(episode_length)
         self.fps = int(fps)
         self.workspace = WORKSPACE
+        self.rgb_key = RGB_KEY
         self._background = np.empty((*self.image_size, 3), dtype=np.uint8)
         self._background[:] = TABLE_RGB
 
@@ -153,6 +165,14 @@ class TabletopSim:
             raise ValueError(f"unknown task '{task}'; tasks: {', '.join(TASKS)}")
         setup = _SETUPS[task](_task_rng(task, seed), swap_hidden)
         return _interpolate(setup.keyframes, setup.weights, self.episode_length)
+
+    def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box commands are clipped to: the workspace, Z_RANGE, opening in [0, 1]."""
+        w = self.workspace
+        return (
+            np.array([w.xmin, w.ymin, Z_RANGE[0], 0.0], np.float32),
+            np.array([w.xmax, w.ymax, Z_RANGE[1], 1.0], np.float32),
+        )
 
     def render_rgb(self, scene: Scene) -> np.ndarray:
         """Top-down RGB: visible objects bottom to top, then the gripper marker. Never uses hidden state."""
@@ -271,8 +291,11 @@ class LiveEpisode:
             i, dx, dy, gz = self.attached
             objects[i] = objects[i].moved(x=g.x + dx, y=g.y + dy, z_top=self.rest_z[i] + max(0.0, g.z - gz))
         self.prev_open = g.opening
-        seed_t = int(np.random.SeedSequence([self.seed, self.t, TASKS.index(self.task)]).generate_state(1)[0])
+        seed_t = step_noise_seed(self.seed, self.t, TASKS.index(self.task))
         self.scene = Scene(self.task, tuple(objects), g, AMBIENT_C, seed_t, self.sim.workspace)
+
+    def close(self) -> None:
+        """Nothing to release (a MuJoCo episode frees its renderers); the runtime loop calls it for both."""
 
     def frame(self) -> dict[str, np.ndarray]:
         """Dataset keys of this step (raw sensor streams in storage format), without ``action``."""
@@ -333,17 +356,12 @@ def _bounding_radius(name: str) -> float:
     )
 
 
-def _choose(rng: np.random.Generator, n: int, swap: bool) -> int:
-    h = int(rng.integers(n))
-    return (h + 1) % n if swap else h
-
-
 def _setup_thermal(rng: np.random.Generator, swap: bool) -> _Setup:
     n = int(rng.integers(2, 4))
     pts = _place(rng, [_bounding_radius("can")] * n + [_bounding_radius("bowl")], margin=0.04)
     cold_c = float(rng.uniform(15.5, 18.0))
     warm_c = rng.uniform(36.0, 42.0, size=n)
-    h = _choose(rng, n, swap)
+    h = choose_hidden(rng, n, swap)
     cans = [
         _kind("can", *pts[i], label=i + 1, temperature_c=cold_c if i == h else float(warm_c[i]))
         for i in range(n)
@@ -368,7 +386,7 @@ def _setup_mmwave(rng: np.random.Generator, swap: bool) -> _Setup:
     n = int(rng.integers(2, 4))
     pts = _place(rng, [_bounding_radius("lid")] * n, margin=0.03)
     offsets = rng.uniform(-0.02, 0.02, size=(n, 2))
-    h = _choose(rng, n, swap)
+    h = choose_hidden(rng, n, swap)
     objs = []
     for i, (x, y) in enumerate(pts):
         objs += [_kind("box", x, y, label=i + 1), _kind("lid", x, y, label=i + 1)]
@@ -390,7 +408,7 @@ def _setup_acoustic(rng: np.random.Generator, swap: bool) -> _Setup:
     pts = _place(rng, [_bounding_radius("cloth")] * n, margin=0.03)
     offsets = rng.uniform(-0.01, 0.01, size=(n, 2))
     phases = tuple(float(p) for p in rng.uniform(0, 2 * np.pi, size=len(PHONE_TONES_HZ)))
-    h = _choose(rng, n, swap)
+    h = choose_hidden(rng, n, swap)
     phone = _kind(
         "phone",
         pts[h][0] + offsets[h, 0],

@@ -12,11 +12,12 @@ from typing import Any
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from omnivla.eval.metrics import METRIC_KEYS
+
 log = logging.getLogger("omnivla")
 
 # conf/evaluate.yaml gives the evaluation defaults, so `eval:` in a training run means what evaluate.py means
 EVALUATE_YAML = Path(__file__).resolve().parents[2] / "conf" / "evaluate.yaml"
-SUMMARY_KEYS = ("success_rate", "task_score", "stage1_rate", "stage2_rate")
 
 
 def _finish_wandb(exit_code: int) -> None:
@@ -64,7 +65,7 @@ def eval_config(cfg: DictConfig, run_dir: Path) -> DictConfig:
 def eval_metrics(summary: dict[str, dict[str, Any]]) -> dict[str, float]:
     """``eval/<task>/<metric>`` for metrics.json and the wandb summary."""
     return {
-        f"eval/{task}/{key}": float(m[key]) for task, m in summary.items() for key in SUMMARY_KEYS if key in m
+        f"eval/{task}/{key}": float(m[key]) for task, m in summary.items() for key in METRIC_KEYS if key in m
     }
 
 

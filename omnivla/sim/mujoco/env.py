@@ -29,7 +29,6 @@ from omnivla.sim.mujoco.expert import OutOfReach, plan
 from omnivla.sim.mujoco.ik import InverseKinematics
 from omnivla.sim.mujoco.render import Cameras, import_mujoco
 from omnivla.sim.mujoco.scenes import (
-    AMBIENT_C,
     TASKS,
     Layout,
     PlacementError,
@@ -37,7 +36,7 @@ from omnivla.sim.mujoco.scenes import (
     make_layout,
     scene_xml,
 )
-from omnivla.sim.scene import WORKSPACE, Gripper, Scene, SceneObject
+from omnivla.sim.scene import AMBIENT_C, WORKSPACE, Gripper, Scene, SceneObject, step_noise_seed
 from omnivla.sim.tabletop import Episode
 
 CAMERAS = ("top", "front", "wrist")
@@ -76,6 +75,7 @@ class MujocoSim:
         self.shift = shift
         self.workspace = WORKSPACE
         self.rgb_key = camera_key(self.cameras[0])
+        self.sensors_by_key = {s.raw_key: s for s in self.sensors.values()}
 
     def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return so101.action_bounds()
@@ -130,7 +130,7 @@ class MujocoEpisode:
     def __init__(self, sim: MujocoSim, layout: Layout) -> None:
         mujoco = import_mujoco()
         self.mujoco, self.sim, self.layout = mujoco, sim, layout
-        thermal = _thermal_plugin(sim.sensors)
+        self.thermal = thermal = _thermal_plugin(sim.sensors)
         thermal_cam = (
             None
             if thermal is None
@@ -152,6 +152,7 @@ class MujocoEpisode:
         self._tcp = self.model.site("tcp").id
         self._bodies = {o.name: self.model.body(o.name).id for o in layout.objects}
         self._label_of_geom = self._geom_lookup(lambda o: o.label if not o.hidden else 0)
+        self._thermal_sources = self._thermal_geoms()
         self._substeps = max(1, int(round(1.0 / (sim.fps * self.model.opt.timestep))))
         self.data.qpos[self._arm_qpos] = so101.HOME_RAD
         self.data.qpos[self._grip_qpos] = so101.GRIPPER_TRAVEL_M
@@ -161,9 +162,7 @@ class MujocoEpisode:
         self.attached: tuple[SimObject, np.ndarray, np.ndarray] | None = None  # object, rel pos, rel quat
         self.manipulated: list[SimObject] = []
         self._prev_open = 1.0
-        self._start_xy = {o.name: np.array(o.xyz[:2]) for o in layout.objects}
         self.t = 0
-        self.clipped = 0
 
     # ------------------------------------------------------------------------------------------ stepping
     @property
@@ -289,49 +288,37 @@ class MujocoEpisode:
             )
         tcp, _ = self._tcp_pose()
         g = Gripper(float(tcp[0]), float(tcp[1]), float(tcp[2]), float(self.state[5] / 100.0))
-        seed_t = int(
-            np.random.SeedSequence([self.layout.seed, self.t, TASKS.index(self.layout.task)]).generate_state(
-                1
-            )[0]
-        )
+        seed_t = step_noise_seed(self.layout.seed, self.t, TASKS.index(self.layout.task))
         return Scene(self.layout.task, tuple(objs), g, AMBIENT_C, seed_t, WORKSPACE)
 
     def raw_sensors(self) -> dict[str, np.ndarray]:
-        """Native raw frames of every sensor (thermal through the segmentation render)."""
+        """Native raw frame per raw key (thermal through the segmentation render)."""
         scene = self.scene()
-        out = {}
-        for sensor in self.sim.sensors.values():
-            if sensor is _thermal_plugin(self.sim.sensors):
-                out[sensor.raw_key] = self._thermal(sensor, scene.noise_seed)
-            else:
-                out[sensor.raw_key] = sensor.simulate(scene)
-        return out
+        return {
+            s.raw_key: self._thermal(s, scene.noise_seed) if s is self.thermal else s.simulate(scene)
+            for s in self.sim.sensors.values()
+        }
+
+    def _thermal_geoms(self) -> list[tuple[np.ndarray, float, float]]:
+        """(geom ids, °C, emissivity) of all not at ambient: the arm's servos, then warm or cold objects."""
+        sources = [(np.flatnonzero(self.model.geom_group == 1), ARM_TEMPERATURE_C, 0.9)]
+        for o in self.layout.objects:
+            if o.temperature_c is not None:
+                geoms = np.flatnonzero(self.model.geom_bodyid == self._bodies[o.name])
+                sources.append((geoms, o.temperature_c, o.emissivity))
+        return sources
 
     def _thermal(self, sensor, noise_seed: int) -> np.ndarray:
         s = 2  # supersampling, as the plugin's own forward model
         ids = self.cameras.segmentation(
             self.data, "thermal", (sensor.rows * s, sensor.cols * s), physical=True
         )
-        temps, emis = [], []
-        masks = []
-        arm = np.isin(ids, np.flatnonzero(self.model.geom_group == 1))
-        if arm.any():
-            masks.append(arm)
-            temps.append(ARM_TEMPERATURE_C)
-            emis.append(0.9)
-        for o in self.layout.objects:
-            if o.temperature_c is None:
-                continue
-            geoms = np.flatnonzero(self.model.geom_bodyid == self._bodies[o.name])
-            masks.append(np.isin(ids, geoms))
-            temps.append(o.temperature_c)
-            emis.append(o.emissivity)
         rng = np.random.default_rng([noise_seed, zlib.crc32(b"thermal")])
         celsius = render_thermal(
             (sensor.rows, sensor.cols),
-            masks,
-            temps,
-            emis,
+            [np.isin(ids, geoms) for geoms, _, _ in self._thermal_sources],
+            [t for _, t, _ in self._thermal_sources],
+            [e for _, _, e in self._thermal_sources],
             AMBIENT_C,
             supersample=s,
             blur_sigma_px=sensor.blur_sigma_px,
@@ -342,23 +329,17 @@ class MujocoEpisode:
 
     def frame(self) -> dict[str, np.ndarray]:
         """Dataset keys of this step (raw sensor streams in storage format), without ``action``."""
-        frame = {**self.images(), "observation.state": self.state, OBJECT_LABELS_KEY: self.labels()}
-        for key, native in self.raw_sensors().items():
-            frame[key] = self._sensor_by_key(key).to_storage(native)
-        return frame
+        return self._observe(storage=True)
 
     def observation(self) -> dict[str, object]:
         """What a robot provides: camera images, native raw sensor frames, joint state, labels, task text."""
-        return {
-            **self.images(),
-            "observation.state": self.state,
-            OBJECT_LABELS_KEY: self.labels(),
-            "task": self.layout.instruction,
-            **self.raw_sensors(),
-        }
+        return self._observe(storage=False) | {"task": self.layout.instruction}
 
-    def _sensor_by_key(self, key: str) -> SensorPlugin:
-        return next(s for s in self.sim.sensors.values() if s.raw_key == key)
+    def _observe(self, storage: bool) -> dict:
+        out = {**self.images(), "observation.state": self.state, OBJECT_LABELS_KEY: self.labels()}
+        for key, native in self.raw_sensors().items():
+            out[key] = self.sim.sensors_by_key[key].to_storage(native) if storage else native
+        return out
 
     # ------------------------------------------------------------------------------------------ outcome
     def lid_angle(self, obj: SimObject) -> float:

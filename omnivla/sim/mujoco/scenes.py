@@ -17,17 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omnivla.sim.mujoco import so101
-from omnivla.sim.scene import place_apart
+from omnivla.sim.scene import PHONE_TONES_HZ, choose_hidden, place_apart
 
 TASKS = ("thermal", "mmwave", "acoustic", "pick_place")
 SHIFTS = ("drink", "foam", "towel")
 BASE_XY = (0.0, -0.24)
-AMBIENT_C = 24.0
 #: reach annulus (m from the base axis) where candidates are placed; IK feasibility is checked as well
 REACH = (0.13, 0.2)
 TABLE_RGBA = (120 / 255, 104 / 255, 88 / 255, 1.0)
 TOP_CAMERA_HEIGHT = 0.85
-PHONE_TONES_HZ = (2000.0, 2800.0, 3600.0)
 PICK_OBJECTS = {  # name: (shape, half sizes, rgba)
     "red cube": ("box", (0.02, 0.02, 0.02), (0.85, 0.15, 0.12, 1)),
     "green cylinder": ("cylinder", (0.02, 0.03), (0.15, 0.65, 0.25, 1)),
@@ -109,11 +107,6 @@ def _place(
     return place_apart(rng, radii, margin, sample, rounds=500, tries=200, error=PlacementError)
 
 
-def _choose(rng: np.random.Generator, n: int, swap: bool) -> int:
-    h = int(rng.integers(n))
-    return (h + 1) % n if swap else h
-
-
 def make_layout(
     task: str, seed: int, shift: str | None = None, swap_hidden: bool = False, attempt: int = 0
 ) -> Layout:
@@ -136,7 +129,7 @@ def _thermal(rng, seed, shift, swap) -> Layout:
     pts = _place(rng, [0.045] * n + [0.08], margin=0.02)
     cold = float(rng.uniform(15.5, 18.0))
     warm = rng.uniform(36.0, 42.0, size=n)
-    h = _choose(rng, n, swap)
+    h = choose_hidden(rng, n, swap)
     objs = [SimObject("bin", "bin", (*pts[n], 0.0), (0.065, 0.065), 0.035, radar_amplitude=0.15)]
     for i in range(n):
         objs.append(
@@ -163,7 +156,7 @@ BOX_HALF, BOX_HEIGHT = 0.045, 0.07
 def _mmwave(rng, seed, shift, swap) -> Layout:
     n = int(rng.integers(2, 4))
     pts = _place(rng, [BOX_HALF * 1.42] * n, margin=0.02, reach=(0.14, 0.19))
-    h = _choose(rng, n, swap)
+    h = choose_hidden(rng, n, swap)
     material = "foam" if shift == "foam" else "cardboard"
     objs = []
     for i, (x, y) in enumerate(pts):
@@ -213,7 +206,7 @@ def _acoustic(rng, seed, shift, swap) -> Layout:
     n = int(rng.integers(2, 4))
     half = (0.07, 0.06) if shift == "towel" else (0.06, 0.052)
     pts = _place(rng, [0.85 * float(np.hypot(*half))] * n, margin=0.0, reach=(0.14, 0.19))
-    h = _choose(rng, n, swap)
+    h = choose_hidden(rng, n, swap)
     phases = tuple(float(p) for p in rng.uniform(0, 2 * np.pi, size=len(PHONE_TONES_HZ)))
     off = rng.uniform(-0.01, 0.01, size=2)
     objs = [
