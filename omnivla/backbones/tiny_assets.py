@@ -85,7 +85,7 @@ def build_tokenizer(vocab_size: int, extra_special: dict[str, str] | None = None
     )
 
 
-def _write_once(folder: Path, marker: dict, write) -> Path:
+def write_once(folder: Path, marker: dict, write) -> Path:
     """Write assets into ``folder`` unless an identical set is already there (atomic via rename)."""
     stamp = folder / "omnivla_tiny.json"
     if stamp.exists() and json.loads(stamp.read_text()) == marker:
@@ -151,7 +151,7 @@ def write_tiny_smolvlm(folder: str | Path, spec: TinyVLMSpec = TinyVLMSpec()) ->
         )
         processor.save_pretrained(out)
 
-    return _write_once(Path(folder), {"kind": "smolvlm", **asdict(spec)}, write)
+    return write_once(Path(folder), {"kind": "smolvlm", **asdict(spec)}, write)
 
 
 def write_tiny_tokenizer(folder: str | Path, vocab_size: int = 400) -> Path:
@@ -160,4 +160,4 @@ def write_tiny_tokenizer(folder: str | Path, vocab_size: int = 400) -> Path:
     def write(out: Path) -> None:
         build_tokenizer(vocab_size).save_pretrained(out)
 
-    return _write_once(Path(folder), {"kind": "tokenizer", "vocab_size": vocab_size}, write)
+    return write_once(Path(folder), {"kind": "tokenizer", "vocab_size": vocab_size}, write)

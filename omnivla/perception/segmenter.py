@@ -51,9 +51,7 @@ class Segmenter(ABC):
 
     def fingerprint(self) -> dict[str, Any]:
         """Every setting that changes the masks (keys precomputed images); default: the public attributes."""
-        return {"plugin": getattr(self, "registry_name", type(self).__name__)} | {
-            k: v for k, v in sorted(vars(self).items()) if not k.startswith("_")
-        }
+        return public_settings(self)
 
 
 class Prompter(ABC):
@@ -65,9 +63,14 @@ class Prompter(ABC):
 
     def fingerprint(self) -> dict[str, Any]:
         """Every setting that changes the phrases (keys precomputed images)."""
-        return {"plugin": getattr(self, "registry_name", type(self).__name__)} | {
-            k: v for k, v in sorted(vars(self).items()) if not k.startswith("_")
-        }
+        return public_settings(self)
+
+
+def public_settings(plugin: object) -> dict[str, Any]:
+    """``{"plugin": name}`` and the plugin's public attributes, sorted: the default fingerprint."""
+    return {"plugin": getattr(plugin, "registry_name", type(plugin).__name__)} | {
+        k: v for k, v in sorted(vars(plugin).items()) if not k.startswith("_")
+    }
 
 
 def check_mask(mask: np.ndarray, hw: tuple[int, int], who: str) -> np.ndarray:
