@@ -72,14 +72,16 @@ def _step_times(policy, processed, steps: int, device: str) -> list[float]:
     return times
 
 
-def measure(backbone: str, representation: str, steps: int, batch_size: int, device: str) -> dict:
+def measure(
+    backbone: str, representation: str, steps: int, batch_size: int, device: str, threads: int = 1
+) -> dict:
     """Ours and vanilla in one process, timed in alternating rounds so machine noise hits both alike."""
     import torch
 
     from omnivla.backbones.base import parameter_report
     from omnivla.backbones.testing import batch
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(threads)
     assets = Path(tempfile.mkdtemp(prefix="omnivla-bb-"))
     ours, pre, images = build(backbone, representation, False, assets)
     processed = pre(batch(images, batch_size=batch_size))

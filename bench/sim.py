@@ -79,9 +79,10 @@ def bench_eval(trials: int, max_steps: int) -> dict:
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
-    from omegaconf import OmegaConf, open_dict, read_write
+    from omegaconf import open_dict, read_write
 
     from omnivla.eval.evaluate import evaluate
+    from omnivla.training.entry import eval_config
     from omnivla.training.train import train
 
     conf = Path(__file__).resolve().parents[1] / "conf"
@@ -96,6 +97,7 @@ def bench_eval(trials: int, max_steps: int) -> dict:
         "train.max_steps=5",
         "train.batch_size=2",
         "logger=csv",
+        f"eval={{task: all, trials: {trials}, videos: 0, sim: mujoco, max_steps: {max_steps}}}",
     ]
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
@@ -104,18 +106,7 @@ def bench_eval(trials: int, max_steps: int) -> dict:
         cfg.hydra.runtime.output_dir = str(work / "run")
     HydraConfig.instance().set_config(cfg)
     train(cfg, work / "run")
-    eval_cfg = OmegaConf.load(conf / "evaluate.yaml")
-    eval_cfg.pop("hydra")
-    eval_cfg.merge_with(
-        {
-            "checkpoint": str(work / "run" / "policy"),
-            "task": "all",
-            "trials": trials,
-            "videos": 0,
-            "sim": "mujoco",
-            "max_steps": max_steps,
-        }
-    )
+    eval_cfg = eval_config(cfg, work / "run")  # conf/evaluate.yaml + cfg.eval, as a training job's
     start = time.perf_counter()
     evaluate(eval_cfg, work / "eval")
     elapsed = time.perf_counter() - start
