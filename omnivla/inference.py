@@ -19,7 +19,7 @@ import torch
 
 from omnivla.backbones.base import SensorMismatchError
 from omnivla.backbones.loading import load_policy
-from omnivla.perception.pipeline import IMAGE_KEY_PREFIX, SensorPipeline
+from omnivla.perception.pipeline import IMAGE_KEY_PREFIX, SensorPipeline, to_float_chw
 from omnivla.sensors.base import RAW_KEY_PREFIX
 
 MissingSensor = Literal["error", "blank"]
@@ -50,6 +50,9 @@ class OmniVLAPolicy:
         #: checkpoint does not use are ignored
         self.last_flags: dict[str, list[str]] = {}
         self.last_images: dict[str, np.ndarray] = {}
+        #: the pipeline without the missing sensors, per tuple of missing sensors (missing_sensor="blank")
+        self._reduced: dict[tuple[str, ...], SensorPipeline] = {}
+        self._reduced_of: SensorPipeline | None = None
 
     @classmethod
     def from_pretrained(
@@ -77,9 +80,7 @@ class OmniVLAPolicy:
     def reset(self) -> None:
         """Call between episodes: clears the action queue (and temporal state of the segmenter)."""
         self.policy.reset()
-        reset = getattr(self.pipeline, "reset", None)
-        if reset is not None:
-            reset()
+        self.pipeline.reset()
 
     def _raw_frames(self, observation: Mapping[str, Any]) -> tuple[dict[str, np.ndarray], list[str]]:
         expected = sorted(self.pipeline.sensors)
@@ -102,13 +103,27 @@ class OmniVLAPolicy:
     def _images(self, rgb: np.ndarray, raw: dict, missing: list[str], task: str, observation) -> dict:
         if not missing:
             return self.pipeline.images(rgb, raw, task, observation)
-        present = dataclasses.replace(  # keeps empty_mask and the rest of the checkpoint's settings
-            self.pipeline, sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing}
-        )
+        present = self._without(missing)
         images = present.images(rgb, raw, task, observation) if present.sensors else {}
         for name in missing:  # blank: nothing measured, so nothing overlaid (masked) / no signal (raw)
             images[name] = rgb.copy() if self.pipeline.mode == "masked" else np.zeros_like(rgb)
         return images
+
+    def _without(self, missing: list[str]) -> SensorPipeline:
+        """The pipeline without the ``missing`` sensors, built once per set of missing sensors; it keeps
+        empty_mask and the rest of the checkpoint's settings, and counts fallbacks in the pipeline's own
+        :class:`EmptyMaskPolicy` (counts accumulate, a fallback is logged once, not on every step)."""
+        if self._reduced_of is not self.pipeline:  # the pipeline was replaced: derive from the new one
+            self._reduced, self._reduced_of = {}, self.pipeline
+        key = tuple(missing)
+        present = self._reduced.get(key)
+        if present is None:
+            present = dataclasses.replace(
+                self.pipeline, sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing}
+            )
+            present.fallback = self.pipeline.fallback
+            self._reduced[key] = present
+        return present
 
     def _batch(self, observation: Mapping[str, Any]) -> dict[str, Any]:
         rgb_key = self.pipeline.rgb_key
@@ -123,9 +138,9 @@ class OmniVLAPolicy:
         self.last_images = images  # what the policy saw besides the cameras (videos, debugging)
         batch: dict[str, Any] = {"task": [task]}
         for key in self.camera_keys:
-            batch[key] = _to_tensor(_as_uint8_rgb(observation[key], key) if key != rgb_key else rgb)
+            batch[key] = to_float_chw(_as_uint8_rgb(observation[key], key) if key != rgb_key else rgb)[None]
         for name, image in images.items():
-            batch[IMAGE_KEY_PREFIX + name] = _to_tensor(image)
+            batch[IMAGE_KEY_PREFIX + name] = to_float_chw(image)[None]
         state = torch.as_tensor(np.asarray(observation["observation.state"], dtype=np.float32))
         batch["observation.state"] = state[None]
         return batch
@@ -157,7 +172,3 @@ def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:
     if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
         raise ValueError(f"'{key}' must be a uint8 (H, W, 3) RGB frame, got {array.dtype} {array.shape}")
     return array
-
-
-def _to_tensor(image: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float().div_(255.0)

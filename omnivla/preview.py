@@ -29,24 +29,13 @@ def pick_frames(total: int, n: int) -> list[int]:
 
 def sheets(dataset, pipeline: SensorPipeline, indices: Sequence[int]) -> dict[str, np.ndarray]:
     """One contact sheet per sensor for the given absolute frame indices of a LeRobotDataset."""
-    from omnivla.data.precompute import frames_of_episode
+    from omnivla.data.frames import FrameReader
 
-    meta = dataset.meta
-    frames = []
-    for index in indices:
-        ep = next(
-            e
-            for e in range(meta.total_episodes)
-            if int(meta.episodes[e]["dataset_from_index"])
-            <= index
-            < int(meta.episodes[e]["dataset_to_index"])
-        )
-        offset = index - int(meta.episodes[ep]["dataset_from_index"])
-        frame = next(f for i, f in enumerate(frames_of_episode(dataset, ep)) if i == offset)
-        frames.append((ep, offset, frame))
+    reader = FrameReader(dataset)
+    frames = [(*reader.locate(index), reader.frame(index)) for index in indices]
     rendered = []
     for _, _, frame in frames:
-        raw = {n: s.from_storage(frame[s.raw_key]) for n, s in pipeline.sensors.items()}
+        raw = pipeline.raw_frames(frame)
         pipeline.reset()  # frames are far apart: no tracking between them
         rendered.append(pipeline.render_batch([frame[pipeline.rgb_key]], [raw], [frame["task"]], [frame])[0])
     out = {}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 import torch
 from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
@@ -121,6 +123,7 @@ def _save_rgb_checkpoint(backbone, assets, folder, chunk=7):
 def _from_pretrained(backbone, folder, sensor_keys, assets, extra=None):
     params = {"plugin": backbone, "pretrained": str(folder), "assets_dir": str(assets), **(extra or {})}
     plugin = build_plugin(BACKBONES, params, "backbone")
+    plugin.preflight()  # as train.build does before make_config
     inputs, outputs = features(sensor_keys)
     config = plugin.make_config(inputs, outputs, sensor_keys, {}, "cpu")
     return config, plugin.build_policy(config)
@@ -155,6 +158,53 @@ def test_omnivla_checkpoint_restores_its_trained_projectors(backbone, assets, tm
     want = trained.model.sensor_projectors.state_dict()
     for key, value in policy.model.sensor_projectors.state_dict().items():
         torch.testing.assert_close(value, want[key], rtol=0, atol=0)
+
+
+def _edit_weights(folder, edit):
+    from safetensors.torch import load_file, save_file
+
+    file = folder / "model.safetensors"
+    state = load_file(file)
+    edit(state)
+    save_file(state, file, metadata={"format": "pt"})
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_checkpoint_that_does_not_fit_is_refused_naming_the_keys(backbone, assets, tmp_path):
+    """Both backbones load strictly: no tensor left random, no checkpoint tensor dropped without a word."""
+    _, trained, _, _ = make_tiny(backbone, [THERMAL], assets)
+    trained.save_pretrained(tmp_path / "omni")
+
+    def drop_and_rename(state):
+        del state["model.action_out_proj.bias"]
+        state["model.state_projection.weight"] = state.pop("model.state_proj.weight")
+
+    _edit_weights(tmp_path / "omni", drop_and_rename)
+    names = r"missing keys .*model\.action_out_proj\.bias.*unexpected keys .*model\.state_projection\.weight"
+    with pytest.raises(RuntimeError, match=names):
+        _from_pretrained(backbone, tmp_path / "omni", [THERMAL], assets)  # the training path
+    policy_cls = BACKBONES.get(backbone)().policy_class()
+    with pytest.raises(RuntimeError, match=names):
+        policy_cls.from_pretrained(tmp_path / "omni")  # load_policy's path, lerobot's factory's
+    relaxed = policy_cls.from_pretrained(tmp_path / "omni", strict=False)  # asked for: loads, logs the keys
+    torch.testing.assert_close(
+        relaxed.model.action_in_proj.weight, trained.model.action_in_proj.weight, rtol=0, atol=0
+    )
+
+
+@pytest.mark.parametrize("backbone", ["pi0"])  # SmolVLA's connector is one tensor: never partly present
+def test_partly_present_sensor_projector_is_refused_not_recopied(backbone, assets, tmp_path):
+    _, trained, _, _ = make_tiny(backbone, [THERMAL], assets)
+    trained.save_pretrained(tmp_path / "omni")
+    removed = []
+
+    def drop_one_projector_tensor(state):
+        removed.append(next(k for k in sorted(state) if k.startswith("model.sensor_projectors.thermal.")))
+        del state[removed[0]]
+
+    _edit_weights(tmp_path / "omni", drop_one_projector_tensor)
+    with pytest.raises(RuntimeError, match=re.escape(removed[0])):
+        _from_pretrained(backbone, tmp_path / "omni", [THERMAL], assets)
 
 
 def test_checkpoint_with_other_sensors_is_refused_naming_both(assets, tmp_path):

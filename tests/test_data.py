@@ -96,3 +96,56 @@ def test_concurrent_first_use_generates_once(tmp_path):
     frames = ChunkedFrames(LeRobotDataset("x/y", root=root), CHUNK)
     assert len(frames) == 4
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [Path(root).name]
+
+
+@pytest.mark.parametrize(("mode", "segmenter"), [("rgb", "full"), ("raw", "full"), ("masked", "oracle")])
+def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dataset, mode, segmenter):
+    from omnivla.perception.pipeline import SensorPipeline
+
+    repo_id, root = dataset
+    pipe = SensorPipeline.from_config(
+        {"thermal": {"plugin": "thermal"}},
+        {"mode": mode},
+        {"plugin": segmenter},
+        {"plugin": "static"},
+        rgb_key="observation.images.top",
+    )
+    source = LeRobotDataset(repo_id, root=root, episodes=[0, 1])
+    unused = pipe.unused_keys(source.meta.features)
+    kept = [c for c in source.hf_dataset.column_names if c not in unused]
+    full, fast = ChunkedFrames(source, CHUNK), ChunkedFrames(source, CHUNK, columns=kept)
+    read = set(fast[0])
+    assert ("observation.sensors.thermal" in read) == (mode != "rgb")
+    # the segmenter sees the sample's streams (the oracle its label maps); without it they are not read
+    assert ("observation.object_labels" in read) == (mode == "masked")
+    assert ("observation.sensors.mmwave" in read) == (mode == "masked")
+    for i in (0, 11, 12, 23):
+        want, got = pipe.transform_sample(full[i]), pipe.transform_sample(fast[i])
+        assert list(got) == list(want)
+        for key, value in want.items():
+            if isinstance(value, torch.Tensor):
+                torch.testing.assert_close(got[key], value, rtol=0, atol=0, msg=key)
+            else:
+                assert got[key] == value, key
+
+
+def test_frame_reader_reads_frames_by_episode_and_by_index(dataset):
+    from omnivla.data.frames import FrameReader, episode_range
+
+    repo_id, root = dataset
+    source = LeRobotDataset(repo_id, root=root)
+    reader = FrameReader(source)
+    rows = source.hf_dataset.with_format("numpy")
+    start, end = episode_range(source.meta, 2)
+    assert (start, end) == (24, 36)
+    frames = list(reader.episode(2))
+    assert len(frames) == 12
+    for offset in (0, 5, 11):
+        frame, by_index = frames[offset], reader.frame(start + offset)
+        assert reader.locate(start + offset) == (2, offset)
+        assert frame["task"] == by_index["task"] == source.meta.tasks.iloc[int(frame["task_index"])].name
+        for key, value in rows[start + offset].items():
+            np.testing.assert_array_equal(frame[key], value, err_msg=key)
+            np.testing.assert_array_equal(by_index[key], value, err_msg=key)
+    with pytest.raises(IndexError, match="frame index 999"):
+        reader.locate(999)

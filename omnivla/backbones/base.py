@@ -112,11 +112,13 @@ def copy_missing_projectors(
 ) -> list[str]:
     """After loading pretrained RGB-only weights, re-initialise sensor projectors the checkpoint lacked.
 
-    Projectors the checkpoint did contain (an OmniVLA checkpoint) keep their trained weights.
+    Only a projector none of whose tensors the checkpoint has is copied; one the checkpoint did contain (an
+    OmniVLA checkpoint) keeps its trained weights, and a partly present one stays in ``missing_keys``.
     """
+    missing = set(missing_keys)
     copied = []
     for name, proj in projectors.items():
-        if any(k.startswith(f"{prefix}{name}.") for k in missing_keys):
+        if all(f"{prefix}{name}.{k}" in missing for k in proj.state_dict()):
             proj.load_state_dict(rgb_projector.state_dict())
             copied.append(name)
     return copied
@@ -144,19 +146,50 @@ def format_parameter_report(report: dict[str, dict[str, int]]) -> str:
 
 
 class BackbonePlugin(ABC):
-    """Builds a lerobot policy for OmniVLA. Subclasses register with ``@BACKBONES.register(name)``."""
+    """Builds a lerobot policy for OmniVLA. Subclasses register with ``@BACKBONES.register(name)``.
+
+    Subclasses name their lerobot config (``config_class``) and the fields only they set
+    (``backbone_fields``); ``make_config`` adds the policy overrides and the run's features.
+    """
 
     registry_name: str
     #: lerobot policy type (config.json "type") of the policies this plugin builds
     policy_type: str
-    pretrained: str | None = None
+    #: the lerobot checkpoint ``preset=paper`` sets ``pretrained`` to
+    default_hub_id: str
+    #: config fields that are pairs (YAML and the CLI give lists, lerobot's configs take tuples)
+    tuple_fields: tuple[str, ...] = ()
+
+    def __init__(
+        self,
+        pretrained: str | None = None,
+        hub_id: str | None = None,
+        tiny: dict[str, int] | None = None,
+        assets_dir: str = "data/models",
+        policy: dict[str, Any] | None = None,
+    ) -> None:
+        self.pretrained = pretrained
+        self.hub_id = self.default_hub_id if hub_id is None else hub_id
+        self.tiny = tiny
+        self.assets_dir = assets_dir
+        self.policy_overrides = dict(policy or {})
 
     def preflight(self) -> None:
-        """Fail within seconds, with instructions, when pretrained weights cannot be reached."""
+        """Fail within seconds, with instructions, when pretrained weights cannot be reached.
+
+        Callers run it once before ``make_config`` (``train.build`` does); ``make_config`` does not repeat it.
+        """
         if self.pretrained:
             resolve_pretrained(self.pretrained, f"{self.registry_name} policy")
 
     @abstractmethod
+    def config_class(self) -> type:
+        """The lerobot ``PreTrainedConfig`` subclass; importing it registers the policy type."""
+
+    @abstractmethod
+    def backbone_fields(self, sensor_image_keys: list[str]) -> dict[str, Any]:
+        """Config fields of this backbone: from the pretrained checkpoint, the tiny spec or the defaults."""
+
     def make_config(
         self,
         input_features: dict[str, Any],
@@ -165,7 +198,23 @@ class BackbonePlugin(ABC):
         pipeline: dict[str, Any],
         device: str,
     ):
-        """The lerobot ``PreTrainedConfig`` subclass instance for this backbone."""
+        """The lerobot ``PreTrainedConfig`` subclass instance for this backbone (``preflight()`` first)."""
+        config_class = self.config_class()  # registers the policy type before a checkpoint's config loads
+        fields = self.backbone_fields(list(sensor_image_keys))
+        fields.update(self.policy_overrides)
+        for name in self.tuple_fields:
+            if name in fields:
+                fields[name] = tuple(fields[name])
+        return config_class(
+            input_features=input_features,
+            output_features=output_features,
+            sensor_image_keys=list(sensor_image_keys),
+            omnivla_pipeline=pipeline,
+            device=device,
+            pretrained_path=self.pretrained,
+            push_to_hub=False,
+            **fields,
+        )
 
     @abstractmethod
     def policy_class(self) -> type:

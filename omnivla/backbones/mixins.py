@@ -7,11 +7,15 @@ front of the language/state tokens that lerobot's own ``embed_prefix`` produces.
 
 from __future__ import annotations
 
+import logging
+
 import torch
 from safetensors.torch import load_model
 from torch import nn
 
 from omnivla.backbones.base import copy_missing_projectors, make_sensor_projectors, projector_name
+
+log = logging.getLogger(__name__)
 
 PROJECTOR_PREFIX = "model.sensor_projectors."
 
@@ -60,22 +64,46 @@ class SensorProjectorPolicy:
                 f"observation lacks image(s) {missing}; the policy expects {list(self.config.image_features)}"
             )
 
+    def adopt_loaded_weights(
+        self, missing: list[str], unexpected: list[str], source: str, strict: bool
+    ) -> None:
+        """After a ``strict=False`` load: copy the sensor projectors the checkpoint lacked, check the rest.
+
+        Sensor projectors a (pretrained RGB-only) checkpoint lacks are copied from the loaded RGB projector;
+        an OmniVLA checkpoint has them, so its trained sensor projectors are restored, never re-copied. Any
+        other missing or unexpected tensor raises (``strict``) or is logged.
+        """
+        copied = copy_missing_projectors(
+            self.model.sensor_projectors, self.model.rgb_projector, missing, PROJECTOR_PREFIX
+        )
+        adopted = tuple(f"{PROJECTOR_PREFIX}{name}." for name in copied)
+        missing = [k for k in missing if not k.startswith(adopted)]
+        if missing or unexpected:
+            message = (
+                f"{source} does not fit {type(self).__name__}: {len(missing)} missing keys {missing[:8]}, "
+                f"{len(unexpected)} unexpected keys {list(unexpected)[:8]}"
+            )
+            if strict:
+                raise RuntimeError(message)
+            log.warning("checkpoint mismatch (strict=False): %s", message)
+        self.projectors_copied_from_rgb = copied
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, strict: bool = True, **kwargs):
+        """lerobot's ``from_pretrained``, strict by default, as Pi0's.
+
+        lerobot's default (strict=False) loads a checkpoint that does not fit without a word, leaving the
+        tensors it lacks random.
+        """
+        return super().from_pretrained(pretrained_name_or_path, strict=strict, **kwargs)
+
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        """Load weights; sensor projectors a (pretrained RGB-only) checkpoint lacks are copied from RGB.
-
-        An OmniVLA checkpoint has them, so its trained sensor projectors are restored, never re-copied.
-        """
+        """lerobot's loading step (``from_pretrained``), through :meth:`adopt_loaded_weights`."""
         from lerobot.utils.device_utils import resolve_safetensors_device
 
         missing, unexpected = load_model(
             model, model_file, strict=False, device=resolve_safetensors_device(map_location)
         )
-        copied = copy_missing_projectors(
-            model.model.sensor_projectors, model.model.rgb_projector, missing, PROJECTOR_PREFIX
-        )
-        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
-        if strict and (missing or unexpected):
-            raise RuntimeError(f"checkpoint mismatch: missing {missing}, unexpected {unexpected}")
-        model.projectors_copied_from_rgb = copied
+        model.adopt_loaded_weights(missing, unexpected, model_file, strict)
         return model

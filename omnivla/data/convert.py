@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import shutil
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -32,11 +31,12 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from omnivla.data.frames import FrameReader
+from omnivla.data.precompute import copied_features, source_row
+from omnivla.data.synthetic import write_aside
 from omnivla.sensors.base import SensorPlugin
 
 log = logging.getLogger(__name__)
-
-AUTO_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 
 class SensorFilesError(ValueError):
@@ -98,45 +98,34 @@ def add_sensor_streams(
     """Existing LeRobotDataset + per-frame sensor files -> a new dataset at ``out_root`` with both."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from omnivla.data.precompute import frames_of_episode
-
     src = LeRobotDataset(repo_id, root=root)
+    reader = FrameReader(src)
     n = src.meta.total_episodes
-    lengths = [
-        int(src.meta.episodes[e]["dataset_to_index"]) - int(src.meta.episodes[e]["dataset_from_index"])
-        for e in range(n)
-    ]
+    lengths = [end - start for start, end in map(reader.episode_range, range(n))]
     files = episode_files(Path(sensors_dir), n, lengths)
     for name, sensor in sensors.items():
         if sensor.raw_key in src.meta.features:
             raise SensorFilesError(f"dataset '{repo_id}' already has the stream '{sensor.raw_key}' ({name})")
     load_frame(files[0][0], sensors)  # the first file is checked before anything is written
-    features = {k: dict(v) for k, v in src.meta.features.items() if k not in AUTO_COLUMNS}
-    for sensor in sensors.values():
-        features[sensor.raw_key] = sensor.raw_spec().feature()
-    out_root = Path(out_root)
-    tmp = out_root.with_name(out_root.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    out = LeRobotDataset.create(
-        repo_id=out_repo_id or f"{repo_id}_sensors",
-        fps=src.meta.fps,
-        features=features,
-        root=tmp,
-        robot_type=src.meta.robot_type,
-        use_videos=bool(src.meta.video_keys),
-    )
-    for ep in tqdm(range(n), desc="add sensor streams", unit="ep"):
-        for frame, path in zip(frames_of_episode(src, ep), files[ep], strict=True):
-            row = {k: frame[k] for k in features if k in frame}
-            row = {
-                k: (v if features[k]["dtype"] in ("image", "video") else np.asarray(v))
-                for k, v in row.items()
-            }
-            out.add_frame(row | load_frame(path, sensors) | {"task": frame["task"]})
-        out.save_episode()
-    out.finalize()
-    tmp.rename(out_root)
-    return out_root
+    copied = copied_features(src.meta.features)
+    features = copied | {sensor.raw_key: sensor.raw_spec().feature() for sensor in sensors.values()}
+
+    def write(tmp: Path) -> None:
+        out = LeRobotDataset.create(
+            repo_id=out_repo_id or f"{repo_id}_sensors",
+            fps=src.meta.fps,
+            features=features,
+            root=tmp,
+            robot_type=src.meta.robot_type,
+            use_videos=bool(src.meta.video_keys),
+        )
+        for ep in tqdm(range(n), desc="add sensor streams", unit="ep"):
+            for frame, path in zip(reader.episode(ep), files[ep], strict=True):
+                out.add_frame(source_row(frame, copied) | load_frame(path, sensors) | {"task": frame["task"]})
+            out.save_episode()
+        out.finalize()
+
+    return write_aside(Path(out_root), write)
 
 
 def main(argv: Sequence[str] | None = None) -> Path:

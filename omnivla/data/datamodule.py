@@ -38,7 +38,7 @@ class DatasetSource:
 
 
 class PipelineDataset(Dataset):
-    """Wraps a LeRobotDataset; each item passes through the sensor pipeline."""
+    """Wraps a LeRobotDataset (or :class:`ChunkedFrames`); each item passes through the sensor pipeline."""
 
     def __init__(self, dataset, pipeline: SensorPipeline) -> None:
         self.dataset = dataset
@@ -125,8 +125,12 @@ class OmniVLADataModule(L.LightningDataModule):
             return PipelineDataset(
                 LeRobotDataset(**source, episodes=episodes, delta_timestamps=delta), self.pipeline
             )
-        frames = ChunkedFrames(LeRobotDataset(**source, episodes=episodes), self.chunk_size)
-        return PipelineDataset(frames, self.pipeline)
+        dataset = LeRobotDataset(**source, episodes=episodes)
+        # columns the sample transform never reads (raw streams when precomputed images are read, label
+        # maps when no segmenter runs, other precomputed images) are left out once, not decoded per item
+        unused = self.pipeline.unused_keys(dataset.meta.features)
+        kept = [c for c in dataset.hf_dataset.column_names if c not in unused]
+        return PipelineDataset(ChunkedFrames(dataset, self.chunk_size, columns=kept), self.pipeline)
 
     def setup(self, stage: str | None = None) -> None:
         if self.train_set is not None:

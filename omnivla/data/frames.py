@@ -6,39 +6,57 @@ for the action chunk, with raw radar and audio arrays in the rows. Reading the s
 format is ~2 ms. :class:`ChunkedFrames` does that and builds the action chunk with exactly lerobot's rule
 (indices clamped to the episode, ``action_is_pad`` outside it); a test checks it against
 ``LeRobotDataset(delta_timestamps=...)`` item by item. Datasets with video features use lerobot's own path.
+
+:class:`FrameReader` gives a dataset's frames as NumPy (cameras uint8 HWC) by episode or by index, for
+precompute, conversion and previews.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from omnivla.perception.pipeline import to_float_chw, to_uint8_hwc
+
+#: columns lerobot writes itself (never copied from a source frame when writing a new dataset)
+AUTO_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+#: columns :class:`ChunkedFrames` reads to build an item, kept whatever columns are asked for
+_ITEM_COLUMNS = ("index", "episode_index", "task_index")
+
+
+def episode_range(meta, episode: int) -> tuple[int, int]:
+    """(first, end) absolute frame indices of ``episode`` (end exclusive)."""
+    info = meta.episodes[int(episode)]
+    return int(info["dataset_from_index"]), int(info["dataset_to_index"])
+
 
 class ChunkedFrames(Dataset):
-    """Items like ``LeRobotDataset(..., delta_timestamps={"action": [0, 1/fps, ...]})[i]``."""
+    """Items like ``LeRobotDataset(..., delta_timestamps={"action": [0, 1/fps, ...]})[i]``.
 
-    def __init__(self, dataset, chunk_size: int) -> None:
+    ``columns``: the columns to read (default all), e.g. without those the sample transform never reads
+    (:meth:`SensorPipeline.unused_keys`); ``index``, ``episode_index`` and ``task_index`` are always read.
+    """
+
+    def __init__(self, dataset, chunk_size: int, columns: Sequence[str] | None = None) -> None:
         if dataset.meta.video_keys:
             raise ValueError("ChunkedFrames reads image datasets; use LeRobotDataset for video features")
-        self.dataset = dataset
         self.meta = dataset.meta
-        self.rows = dataset.hf_dataset.with_format("numpy")
-        self.camera_keys = list(self.meta.camera_keys)
+        table = dataset.hf_dataset
+        if columns is not None:
+            keep = set(columns) | set(_ITEM_COLUMNS)
+            table = table.select_columns([c for c in table.column_names if c in keep])
+        self.rows = table.with_format("numpy")
+        self.camera_keys = set(self.meta.camera_keys)
         self.deltas = np.arange(chunk_size)
         episode = np.asarray(dataset.hf_dataset.data.column("episode_index").to_numpy())
         actions = np.stack(dataset.hf_dataset.select_columns(["action"]).with_format("numpy")["action"])
         self._tasks = list(self.meta.tasks.index)  # task_index -> text, without a pandas lookup per item
         self._actions = torch.from_numpy(actions.astype(np.float32))
-        self._bounds = {
-            int(e): (
-                int(self.meta.episodes[int(e)]["dataset_from_index"]),
-                int(self.meta.episodes[int(e)]["dataset_to_index"]),
-            )
-            for e in np.unique(episode)
-        }
+        self._bounds = {int(e): episode_range(self.meta, e) for e in np.unique(episode)}
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -52,7 +70,7 @@ class ChunkedFrames(Dataset):
         item: dict[str, Any] = {}
         for key, value in row.items():
             if key in self.camera_keys:  # uint8 HWC -> float CHW in [0, 1], as lerobot returns
-                item[key] = torch.from_numpy(np.array(value)).permute(2, 0, 1).float().div_(255.0)
+                item[key] = to_float_chw(value)
             else:
                 item[key] = torch.from_numpy(np.array(value))
         # an episode's rows are contiguous, so frame abs_idx + d is row idx + d
@@ -60,3 +78,56 @@ class ChunkedFrames(Dataset):
         item["action_is_pad"] = torch.from_numpy((wanted < start) | (wanted >= end))
         item["task"] = self._tasks[int(row["task_index"])]
         return item
+
+
+class FrameReader:
+    """A LeRobotDataset's frames as NumPy (cameras uint8 HWC) with their ``task`` text, by episode or by
+    absolute index: read fast from Arrow for image datasets, through lerobot's decoder for video datasets.
+    Built once per dataset (row positions, task list)."""
+
+    def __init__(self, dataset) -> None:
+        self.dataset = dataset
+        self.meta = dataset.meta
+        self._rows = None if self.meta.video_keys else dataset.hf_dataset.with_format("numpy")
+        index = np.asarray(dataset.hf_dataset.data.column("index").to_numpy())
+        self._position = {int(a): r for r, a in enumerate(index)}
+        self._tasks = list(self.meta.tasks.index)  # task_index -> text
+        self._starts: np.ndarray | None = None  # episodes' first indices, sorted (for locate)
+        self._episodes: np.ndarray | None = None
+
+    def episode_range(self, episode: int) -> tuple[int, int]:
+        return episode_range(self.meta, episode)
+
+    def episode(self, episode: int) -> Iterator[dict[str, Any]]:
+        """The episode's frames in order."""
+        start, end = self.episode_range(episode)
+        for index in range(start, end):
+            yield self.frame(index)
+
+    def frame(self, index: int) -> dict[str, Any]:
+        """The frame of absolute index ``index``."""
+        r = self._position[int(index)]
+        if self._rows is not None:
+            item = {k: np.array(v) for k, v in self._rows[r].items()}
+            item["task"] = self._tasks[int(item["task_index"])]
+            return item
+        cameras = set(self.meta.camera_keys)  # decoded as float CHW in [0, 1]
+        return {
+            k: to_uint8_hwc(v) if k in cameras else (v.numpy() if isinstance(v, torch.Tensor) else v)
+            for k, v in self.dataset[r].items()
+        }
+
+    def locate(self, index: int) -> tuple[int, int]:
+        """(episode, frame offset in it) of absolute index ``index``."""
+        if self._starts is None:
+            ranges = [self.episode_range(e) for e in range(self.meta.total_episodes)]
+            order = sorted(range(len(ranges)), key=lambda e: ranges[e][0])
+            self._episodes = np.asarray(order, dtype=np.int64)
+            self._starts = np.asarray([ranges[e][0] for e in order], dtype=np.int64)
+        i = int(np.searchsorted(self._starts, index, side="right")) - 1
+        if i >= 0:
+            episode = int(self._episodes[i])
+            start, end = self.episode_range(episode)
+            if start <= index < end:
+                return episode, int(index) - start
+        raise IndexError(f"frame index {index} is in no episode of the dataset")

@@ -27,17 +27,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from tqdm.auto import tqdm
 
+from omnivla.data.frames import AUTO_COLUMNS, FrameReader
+from omnivla.data.synthetic import write_aside
 from omnivla.perception.pipeline import PRECOMPUTED_PREFIX, SensorPipeline, precomputed_key
 from omnivla.perception.segmenter import Prompter
 
 log = logging.getLogger(__name__)
 
 MANIFEST = "omnivla_precompute.json"
-#: columns lerobot writes itself (never copied from the source frame)
-AUTO_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 REPRESENTATIONS = ("raw", "masked")
 
 
@@ -138,28 +137,18 @@ class PolicyMetadata:
 
 
 def frames_of_episode(dataset, episode: int) -> Iterator[dict[str, Any]]:
-    """The episode's frames as NumPy (cameras uint8 HWC), read fast from Arrow for image datasets and
-    through lerobot's decoder for video datasets."""
-    meta = dataset.meta
-    start = int(meta.episodes[episode]["dataset_from_index"])
-    end = int(meta.episodes[episode]["dataset_to_index"])
-    rows = dataset.hf_dataset.with_format("numpy") if not meta.video_keys else None
-    index = np.asarray(dataset.hf_dataset.data.column("index").to_numpy())
-    position = {int(a): r for r, a in enumerate(index)}
-    for abs_idx in range(start, end):
-        r = position[abs_idx]
-        if rows is not None:
-            item = {k: np.array(v) for k, v in rows[r].items()}
-            item["task"] = meta.tasks.iloc[int(item["task_index"])].name
-        else:
-            item = {k: (v.numpy() if isinstance(v, torch.Tensor) else v) for k, v in dataset[r].items()}
-            for key in meta.camera_keys:
-                item[key] = np.clip(np.rint(item[key].transpose(1, 2, 0) * 255.0), 0, 255).astype(np.uint8)
-        yield item
+    """The episode's frames as NumPy (cameras uint8 HWC); a loop over episodes builds one
+    :class:`FrameReader` instead."""
+    return FrameReader(dataset).episode(episode)
+
+
+def copied_features(source_features: dict) -> dict:
+    """The source dataset's features a new dataset copies (all but the columns lerobot writes itself)."""
+    return {k: dict(v) for k, v in source_features.items() if k not in AUTO_COLUMNS}
 
 
 def output_features(source_features: dict, sensors: Sequence[str], hw: tuple[int, int], videos: bool) -> dict:
-    features = {k: dict(v) for k, v in source_features.items() if k not in AUTO_COLUMNS}
+    features = copied_features(source_features)
     for name in sensors:
         for rep in REPRESENTATIONS:
             features[precomputed_key(name, rep)] = {
@@ -171,18 +160,17 @@ def output_features(source_features: dict, sensors: Sequence[str], hw: tuple[int
 
 
 # ---- writing -----------------------------------------------------------------------------------------
-def _source_frame(item: dict, features: dict) -> dict:
-    out = {}
-    for key, ft in features.items():
-        if key.startswith(PRECOMPUTED_PREFIX):
-            continue
-        value = item[key]
-        out[key] = value if ft["dtype"] in ("image", "video") else np.asarray(value).astype(ft["dtype"])
-    return out
+def source_row(frame: dict, features: dict) -> dict:
+    """``frame``'s values of ``features`` as ``add_frame`` takes them: images as read, arrays in the
+    feature's dtype."""
+    return {
+        key: frame[key] if ft["dtype"] in ("image", "video") else np.asarray(frame[key]).astype(ft["dtype"])
+        for key, ft in features.items()
+    }
 
 
 def compute_episode(
-    dataset,
+    reader: FrameReader,
     episode: int,
     pipeline: SensorPipeline,
     prompter: EpisodePhrases,
@@ -194,17 +182,16 @@ def compute_episode(
     pipeline.reset()
     prompter.reset()
     images: dict[str, list[np.ndarray]] = {}
-    n = 0
     batch: list[dict] = []
-    for frame in frames_of_episode(dataset, episode):
+    for frame in reader.episode(episode):
         batch.append(frame)
         if len(batch) == batch_size:
-            n += _render_into(pipeline, batch, images)
+            _render_into(pipeline, batch, images)
             batch = []
             if bar is not None:
                 bar.update(batch_size)
     if batch:
-        n += _render_into(pipeline, batch, images)
+        _render_into(pipeline, batch, images)
         if bar is not None:
             bar.update(len(batch))
     arrays = {key: np.stack(v) for key, v in images.items()}
@@ -220,14 +207,13 @@ def compute_episode(
     tmp.replace(part)
 
 
-def _render_into(pipeline: SensorPipeline, frames: list[dict], images: dict[str, list[np.ndarray]]) -> int:
+def _render_into(pipeline: SensorPipeline, frames: list[dict], images: dict[str, list[np.ndarray]]) -> None:
     rgbs = [f[pipeline.rgb_key] for f in frames]
-    raws = [{n: s.from_storage(f[s.raw_key]) for n, s in pipeline.sensors.items()} for f in frames]
+    raws = [pipeline.raw_frames(f) for f in frames]
     for r in pipeline.render_batch(rgbs, raws, [f["task"] for f in frames], frames):
         for name in pipeline.sensors:
             images.setdefault(precomputed_key(name, "raw"), []).append(r.raw[name])
             images.setdefault(precomputed_key(name, "masked"), []).append(r.masked[name])
-    return len(frames)
 
 
 def load_part(part: Path) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
@@ -237,26 +223,27 @@ def load_part(part: Path) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
     return arrays, phrases
 
 
-def assemble(dataset, features: dict, parts: dict[int, Path], root: Path, repo_id: str, videos: bool) -> list:
+def assemble(
+    reader: FrameReader, features: dict, parts: dict[int, Path], root: Path, repo_id: str, videos: bool
+) -> list:
     """Source frames + precomputed images -> one LeRobotDataset at ``root``; phrases per episode."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     out = LeRobotDataset.create(
         repo_id=repo_id,
-        fps=dataset.meta.fps,
+        fps=reader.meta.fps,
         features=features,
         root=root,
-        robot_type=dataset.meta.robot_type,
+        robot_type=reader.meta.robot_type,
         use_videos=videos,
     )
+    copied = {k: ft for k, ft in features.items() if not k.startswith(PRECOMPUTED_PREFIX)}
     records = []
     for ep, part in tqdm(parts.items(), desc="write dataset", unit="ep"):
         arrays, phrases = load_part(part)
-        for i, frame in enumerate(frames_of_episode(dataset, ep)):
+        for i, frame in enumerate(reader.episode(ep)):
             out.add_frame(
-                _source_frame(frame, features)
-                | {k: v[i] for k, v in arrays.items()}
-                | {"task": frame["task"]}
+                source_row(frame, copied) | {k: v[i] for k, v in arrays.items()} | {"task": frame["task"]}
             )
         out.save_episode()
         records.append({"source_episode": ep, "phrases": phrases})
@@ -281,6 +268,8 @@ def precompute(
     """Write (or reuse) the precomputed dataset of ``source`` for ``pipeline``; resumes interrupted runs."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from omnivla.data.datamodule import MissingStreamError, check_streams
+
     fingerprint = pipeline.fingerprint()
     dataset = LeRobotDataset(source_repo_id, root=source_root)
     src_root = Path(dataset.root)
@@ -296,12 +285,10 @@ def precompute(
             )
         log.info("precomputed dataset %s is complete; reusing it", out)
         return PrecomputeResult(out, repo_id, fingerprint, 0, 0.0, 0)
-    missing = [k for k in [pipeline.rgb_key, *pipeline.raw_keys.values()] if k not in dataset.meta.features]
-    if missing:
-        raise PrecomputeError(
-            f"dataset '{source_repo_id}' has no stream {', '.join(map(repr, missing))}; "
-            f"its streams: {', '.join(sorted(dataset.meta.features))}"
-        )
+    try:  # the same streams training needs (cameras, state, action, raw streams, the oracle's labels)
+        check_streams(dataset.meta.features, pipeline, source_repo_id)
+    except MissingStreamError as exc:
+        raise PrecomputeError(str(exc)) from exc
     pipeline.segmenter.preflight()  # an unreachable model fails now, not after the first episode
     hw = tuple(dataset.meta.features[pipeline.rgb_key]["shape"][:2])
     features = output_features(dataset.meta.features, list(pipeline.sensors), hw, videos)
@@ -321,23 +308,15 @@ def precompute(
     todo = [ep for ep in episodes if ep not in done]
     if done:
         log.info("resuming: %d of %d episodes already precomputed in %s", len(done), len(episodes), parts_dir)
-    n_frames = sum(
-        int(dataset.meta.episodes[ep]["dataset_to_index"])
-        - int(dataset.meta.episodes[ep]["dataset_from_index"])
-        for ep in todo
-    )
+    reader = FrameReader(dataset)
+    n_frames = sum(end - start for start, end in map(reader.episode_range, todo))
     original = pipeline.prompter
     prompter = EpisodePhrases(original)
     pipeline.prompter = prompter
     t0 = time.perf_counter()
-    tmp = out.with_name(out.name + ".partial")
-    try:
-        with tqdm(total=n_frames, desc="precompute", unit="frame", disable=not progress) as bar:
-            for ep in todo:
-                compute_episode(dataset, ep, pipeline, prompter, parts[ep], batch_size, bar)
-        seconds = time.perf_counter() - t0
-        shutil.rmtree(tmp, ignore_errors=True)
-        records = assemble(dataset, features, parts, tmp, repo_id, videos)
+
+    def publish(tmp: Path) -> None:  # the whole dataset, written aside into <out>.partial
+        records = assemble(reader, features, parts, tmp, repo_id, videos)
         (tmp / "meta" / MANIFEST).write_text(
             json.dumps(
                 {
@@ -354,7 +333,13 @@ def precompute(
                 default=str,
             )
         )
-        tmp.rename(out)
+
+    try:
+        with tqdm(total=n_frames, desc="precompute", unit="frame", disable=not progress) as bar:
+            for ep in todo:
+                compute_episode(reader, ep, pipeline, prompter, parts[ep], batch_size, bar)
+        seconds = time.perf_counter() - t0
+        write_aside(out, publish)
         shutil.rmtree(parts_dir, ignore_errors=True)
     except OSError as exc:
         if exc.errno == errno.ENOSPC:
@@ -365,15 +350,14 @@ def precompute(
         raise
     finally:
         pipeline.prompter = original
-    frames = n_frames
     log.info(
         "precomputed %d frames in %.1fs (%.1f frames/s) into %s",
-        frames,
+        n_frames,
         seconds,
-        frames / max(seconds, 1e-9),
+        n_frames / max(seconds, 1e-9),
         out,
     )
-    return PrecomputeResult(out, repo_id, fingerprint, frames, seconds, len(done))
+    return PrecomputeResult(out, repo_id, fingerprint, n_frames, seconds, len(done))
 
 
 # ---- command line ------------------------------------------------------------------------------------

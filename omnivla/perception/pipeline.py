@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 
+from omnivla.config_utils import plain
 from omnivla.perception.fallback import EmptyMaskPolicy
 from omnivla.perception.representation import MODES, compose
 from omnivla.perception.roi import FrameMaps, LazyObservation, SensorFrame, compose_masked
@@ -26,6 +27,8 @@ from omnivla.sensors.base import SensorPlugin
 IMAGE_KEY_PREFIX = "observation.images."
 #: dataset keys of images written by precompute: ``observation.precomputed.<sensor>.<raw|masked>``
 PRECOMPUTED_PREFIX = "observation.precomputed."
+#: sample keys the policy never sees: raw sensor streams, label maps, precomputed images
+_SAMPLE_ONLY_PREFIXES = ("observation.sensors.", "observation.object", PRECOMPUTED_PREFIX)
 
 
 def precomputed_key(sensor: str, mode: str) -> str:
@@ -38,7 +41,7 @@ def resolved_sensor_config(sensor_cfg, sensors: Mapping[str, SensorPlugin]) -> d
     Fingerprints and checkpoints then change when a calibration file's numbers do, and a checkpoint alone
     rebuilds the pipeline it was trained with.
     """
-    spec = _plain(sensor_cfg) or {}
+    spec = plain(sensor_cfg) or {}
     for name, sensor in sensors.items():
         calibration = getattr(sensor, "calibration", None)
         if hasattr(calibration, "to_dict") and isinstance(spec.get(name), dict):
@@ -95,21 +98,23 @@ class SensorPipeline:
             name: build_plugin(SENSORS, option, f"sensor.{name}")
             for name, option in (sensor_cfg or {}).items()
         }
+        alpha = representation_cfg.get("alpha", 1.0)
+        empty_mask = representation_cfg.get("empty_mask", "rgb")
         spec = {
             "sensor": resolved_sensor_config(sensor_cfg, sensors),
-            "alpha": _plain(representation_cfg.get("alpha", 1.0)),
-            "empty_mask": representation_cfg.get("empty_mask", "rgb"),
-            "segmenter": _plain(segmenter_cfg),
-            "prompter": _plain(prompter_cfg),
+            "alpha": plain(alpha),
+            "empty_mask": empty_mask,
+            "segmenter": plain(segmenter_cfg),
+            "prompter": plain(prompter_cfg),
         }
         return cls(
             sensors=sensors,
             mode=representation_cfg["mode"],
             segmenter=build_plugin(SEGMENTERS, segmenter_cfg, "segmenter"),
             prompter=build_plugin(PROMPTERS, prompter_cfg, "prompter"),
-            alpha=representation_cfg.get("alpha", 1.0),
+            alpha=alpha,
             rgb_key=rgb_key,
-            empty_mask=representation_cfg.get("empty_mask", "rgb"),
+            empty_mask=empty_mask,
             spec=spec,
         )
 
@@ -203,35 +208,57 @@ class SensorPipeline:
         r = self.render(rgb, raw, task, observation, full_maps=False)
         return r.masked if self.mode == "masked" else compose("raw", rgb, r.raw, {}, self.alpha)
 
+    def raw_frames(self, sample: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """The native raw frame of each sensor from a sample's stored streams (``observation.sensors.*``)."""
+        return {name: s.from_storage(np.asarray(sample[s.raw_key])) for name, s in self.sensors.items()}
+
+    def _reads_precomputed(self, keys: Collection[str]) -> bool:
+        """Whether a sample with these keys gets its sensor images from precomputed streams."""
+        wanted = (precomputed_key(name, self.mode) for name in self.sensors)
+        return self.use_precomputed and all(key in keys for key in wanted)
+
+    def unused_keys(self, features: Collection[str]) -> set[str]:
+        """The keys of a dataset's ``features`` that :meth:`transform_sample` never reads (and drops), so a
+        reader may leave them out of the samples: the output is the same.
+
+        That is every raw stream, label map and precomputed image for ``rgb`` or when precomputed images
+        are read (all but those read); for ``raw`` computed here, all but the sensors' raw streams; for
+        ``masked`` computed here, the precomputed images only (the segmenter gets the sample's other
+        streams as its observation, e.g. the oracle's label maps).
+        """
+        dropped = {key for key in features if key.startswith(_SAMPLE_ONLY_PREFIXES)}
+        if self.mode == "rgb":
+            return dropped
+        if self._reads_precomputed(features):
+            return dropped - {precomputed_key(name, self.mode) for name in self.sensors}
+        if self.mode == "raw":  # no segmenter: the RGB frame and the sensors' raw streams only
+            return dropped - set(self.raw_keys.values())
+        return {key for key in dropped if key.startswith(PRECOMPUTED_PREFIX)}
+
     def transform_sample(self, sample: dict[str, Any]) -> dict[str, Any]:
         """A LeRobotDataset sample (torch, images float CHW in [0, 1]) -> the same with sensor images.
 
         With ``use_precomputed``, images precomputed for this representation
         (``observation.precomputed.<sensor>.<mode>``) are used as they are; otherwise they are computed
         here. Raw sensor streams, label maps and precomputed streams are dropped: the policy sees images,
-        state and language only.
+        state and language only (:meth:`unused_keys` names those never read).
         """
-        wanted = {name: precomputed_key(name, self.mode) for name in self.sensors}
-        out = {
-            k: v
-            for k, v in sample.items()
-            if not k.startswith(("observation.sensors.", "observation.object", PRECOMPUTED_PREFIX))
-        }
+        out = {k: v for k, v in sample.items() if not k.startswith(_SAMPLE_ONLY_PREFIXES)}
         if self.mode == "rgb":
             return out
-        if self.use_precomputed and all(key in sample for key in wanted.values()):
-            for name, key in wanted.items():
-                image = sample[key]
+        if self._reads_precomputed(sample):
+            for name in self.sensors:
+                image = sample[precomputed_key(name, self.mode)]
                 out[IMAGE_KEY_PREFIX + name] = image[-1] if image.ndim == 4 else image
             return out
-        rgb = _to_uint8_hwc(sample[self.rgb_key])
-        raw = {name: s.from_storage(np.asarray(sample[s.raw_key])) for name, s in self.sensors.items()}
+        rgb = to_uint8_hwc(sample[self.rgb_key])
+        raw = self.raw_frames(sample)
         observation = {
             k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor | np.ndarray)
         }
         images = self.images(rgb, raw, sample.get("task", ""), observation)
         for name, image in images.items():
-            out[IMAGE_KEY_PREFIX + name] = torch.from_numpy(image).permute(2, 0, 1).float().div_(255.0)
+            out[IMAGE_KEY_PREFIX + name] = to_float_chw(image)
         return out
 
 
@@ -240,25 +267,17 @@ def _aligned_of(frame: SensorFrame) -> Callable[[], np.ndarray]:
     return lambda: frame.aligned
 
 
-def _to_uint8_hwc(image: torch.Tensor) -> np.ndarray:
+def to_uint8_hwc(image: torch.Tensor) -> np.ndarray:
     """Float CHW [0, 1] (lerobot's decoded frames) -> uint8 HWC, exact for frames stored as uint8."""
     if image.ndim == 4:  # (T, C, H, W) with a single observation step
         image = image[-1]
     return (image.permute(1, 2, 0).clamp(0, 1) * 255.0).round().to(torch.uint8).numpy()
 
 
-def _plain(cfg: Any) -> Any:
-    """An OmegaConf node or mapping -> plain Python containers (for hashing)."""
-    try:
-        from omegaconf import DictConfig, ListConfig, OmegaConf
-
-        if isinstance(cfg, DictConfig | ListConfig):
-            return OmegaConf.to_container(cfg, resolve=True)
-    except ImportError:  # pragma: no cover
-        pass
-    if isinstance(cfg, Mapping):
-        return {str(k): _plain(v) for k, v in cfg.items()}
-    return cfg
+def to_float_chw(image: np.ndarray) -> torch.Tensor:
+    """uint8 HWC -> float CHW in [0, 1], as lerobot returns decoded frames (the inverse of
+    :func:`to_uint8_hwc`). The frame is copied (converted to float32 first), so read-only arrays are fine."""
+    return torch.from_numpy(np.asarray(image).astype(np.float32)).permute(2, 0, 1).div_(255.0)
 
 
 def _public(obj: Any) -> dict[str, Any]:

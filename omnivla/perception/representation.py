@@ -7,17 +7,20 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import functools
+from collections.abc import Callable, Mapping
 from typing import Literal
 
 import cv2
 import numpy as np
 
+from omnivla.sensors.calibration import Box
+
 Mode = Literal["rgb", "raw", "masked"]
 MODES: tuple[str, ...] = ("rgb", "raw", "masked")
 
 
-def mask_box(mask: np.ndarray) -> tuple[slice, slice] | None:
+def mask_box(mask: np.ndarray) -> Box | None:
     """(rows, cols) slices of the mask's bounding box, None for an empty mask: eq. 3 changes nothing outside
     it, so only that region needs a sensor image."""
     m = np.ascontiguousarray(mask).view(np.uint8)
@@ -50,11 +53,41 @@ def blend(rgb: np.ndarray, sensor: np.ndarray, mask: np.ndarray, alpha: float) -
 
     Only the mask's bounding box is touched: outside it the result is the RGB frame."""
     alpha = check_alpha(alpha)
+    return _blend_region(rgb, sensor.__getitem__, mask, alpha, mask_box(mask))
+
+
+def _blend_region(
+    rgb: np.ndarray,
+    region: Callable[[Box], np.ndarray],
+    mask: np.ndarray,
+    alpha: float,
+    box: Box | None,
+) -> np.ndarray:
+    """Eq. 3 with the sensor's pixels given only inside the mask's bounding box ``box`` (``region(box)``)."""
     out = rgb.copy()
-    box = mask_box(mask)
     if box is not None:
-        blend_into(out[box], sensor[box], mask[box], alpha)
+        blend_into(out[box], region(box), mask[box], alpha)
     return out
+
+
+def masked_image(
+    name: str,
+    rgb: np.ndarray,
+    masks: Mapping[str, np.ndarray],
+    alpha: float | Mapping[str, float],
+    check: Callable[[np.ndarray], None],
+    region: Callable[[Box], np.ndarray],
+    box_of: Callable[[np.ndarray], Box | None] = mask_box,
+) -> np.ndarray:
+    """Sensor ``name``'s sensor-masked image (eq. 3), shared by :func:`compose` and
+    :func:`omnivla.perception.roi.compose_masked`: its mask (KeyError when there is none), ``check(mask)``,
+    its alpha (checked), then the RGB frame with ``region(box)`` blended inside ``box = box_of(mask)``."""
+    if name not in masks:
+        raise KeyError(f"no mask for sensor '{name}' (masks for: {sorted(masks)})")
+    mask = masks[name]
+    check(mask)
+    a = check_alpha(float(alpha[name] if isinstance(alpha, Mapping) else alpha))
+    return _blend_region(rgb, region, mask, a, box_of(mask))
 
 
 def check_rgb(rgb: np.ndarray) -> None:
@@ -98,9 +131,6 @@ def compose(
             _check(name, rgb, image, None)
             out[name] = image
             continue
-        if name not in masks:
-            raise KeyError(f"no mask for sensor '{name}' (masks for: {sorted(masks)})")
-        _check(name, rgb, image, masks[name])
-        a = alpha[name] if isinstance(alpha, Mapping) else alpha
-        out[name] = blend(rgb, image, masks[name], float(a))
+        check = functools.partial(_check, name, rgb, image)
+        out[name] = masked_image(name, rgb, masks, alpha, check, image.__getitem__)
     return out

@@ -10,21 +10,15 @@ computed on first use (previews, precompute's ``raw`` images, the ``sensor`` seg
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
 
-from omnivla.perception.representation import blend_into, check_alpha, check_frame_mask, check_rgb, mask_box
+from omnivla.perception.representation import check_frame_mask, check_rgb, mask_box, masked_image
 from omnivla.sensors.base import SensorMap, SensorPlugin
 from omnivla.sensors.calibration import Box, box_is_full
-
-
-def region_method(sensor: SensorPlugin) -> str | None:
-    """``"hook"`` when the sensor can compute a region alone (``image_region(map, hw, box)``, None where
-    that is not exact; :class:`omnivla.sensors.calibrated.CalibratedSensor` has it), else None: then the
-    region is cut from the full image."""
-    return "hook" if callable(getattr(sensor, "image_region", None)) else None
 
 
 class SensorFrame:
@@ -61,7 +55,9 @@ class SensorFrame:
         if self._aligned is not None:  # already calibrated in full (a segmenter asked): only colour the box
             colour_region = getattr(self.sensor, "colour_region", None)
             out = colour_region(self._aligned, box) if callable(colour_region) else None
-        elif region_method(self.sensor) == "hook":
+        elif callable(getattr(self.sensor, "image_region", None)):
+            # the sensor can compute a region alone (``image_region(map, hw, box)``, None where that is not
+            # exact; :class:`omnivla.sensors.calibrated.CalibratedSensor` has it)
             out = self.sensor.image_region(self.map, self.hw, box)
         if out is None:  # the sensor cannot make a region alone: cut it from the full image
             return self.image[box]
@@ -124,22 +120,22 @@ def compose_masked(
     computed only inside its mask's bounding box (nothing for an empty mask)."""
     check_rgb(rgb)
     boxes: dict[int, Box | None] = {}  # sensors often share one mask: one bounding box
-    out = {}
-    for name, frame in frames.items():
-        if name not in masks:
-            raise KeyError(f"no mask for sensor '{name}' (masks for: {sorted(masks)})")
-        mask = masks[name]
+
+    def box_of(mask: np.ndarray) -> Box | None:
+        if id(mask) not in boxes:
+            boxes[id(mask)] = mask_box(mask)
+        return boxes[id(mask)]
+
+    def check(name: str, frame: SensorFrame, mask: np.ndarray) -> None:
         check_frame_mask(name, rgb, mask)
         if frame.hw != rgb.shape[:2]:
             raise ValueError(
                 f"sensor '{name}' was calibrated for {frame.hw}, the RGB frame is {rgb.shape[:2]}"
             )
-        a = check_alpha(float(alpha[name] if isinstance(alpha, Mapping) else alpha))
-        if id(mask) not in boxes:
-            boxes[id(mask)] = mask_box(mask)
-        box = boxes[id(mask)]
-        image = rgb.copy()
-        if box is not None:
-            blend_into(image[box], frame.region(box), mask[box], a)
-        out[name] = image
-    return out
+
+    return {
+        name: masked_image(
+            name, rgb, masks, alpha, functools.partial(check, name, frame), frame.region, box_of
+        )
+        for name, frame in frames.items()
+    }

@@ -11,6 +11,7 @@ cached; a map is then one matrix product over all snapshots (frames, chirps, ran
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
@@ -37,9 +38,7 @@ def steering_matrix(
     positions: np.ndarray, az_deg: np.ndarray, el_deg: np.ndarray, wavelength: float
 ) -> np.ndarray:
     """Narrowband weights exp(-jΦ_k), complex64 (n_el * n_az, K); cached per geometry, grid and λ."""
-    if not wavelength > 0:
-        raise ValueError(f"wavelength must be > 0 metres, got {wavelength!r}")
-    return _cached(_key(positions), _key(az_deg), _key(el_deg), (float(wavelength),), "narrow")
+    return _cached(*_narrow_key(positions, az_deg, el_deg, wavelength))
 
 
 def broadband_steering(
@@ -50,24 +49,13 @@ def broadband_steering(
     speed: float = SPEED_OF_SOUND,
 ) -> np.ndarray:
     """Per-frequency weights exp(-j 2π f p·u / c), complex64 (n_freq, n_el * n_az, K); cached."""
-    freqs = tuple(float(f) for f in np.asarray(freqs_hz, dtype=np.float64).ravel())
-    return _cached(_key(positions), _key(az_deg), _key(el_deg), (*freqs, float(speed)), "broad")
+    return _cached(*_broad_key(positions, az_deg, el_deg, freqs_hz, speed))
 
 
 def beam_power(snapshots: np.ndarray, steering: np.ndarray) -> np.ndarray:
     """|Σ_k x_k exp(-jΦ_k)|² for every snapshot and direction: (..., K) x (D, K) -> (..., D)."""
     y = np.asarray(snapshots) @ steering.T
     return y.real**2 + y.imag**2
-
-
-def summed_beam_power(snapshots: np.ndarray, steering: np.ndarray) -> np.ndarray:
-    """Σ_snapshots |Σ_k x_k exp(-jΦ_k)|² via the K x K sample covariance: (S, K) x (D, K) -> (D,).
-
-    Equal to ``beam_power(...).sum(0)`` but costs D K² instead of S D K, so many snapshots are cheap.
-    """
-    x = np.asarray(snapshots).reshape(-1, steering.shape[1])
-    cov = x.T @ x.conj()  # R_kl = Σ_s x_sk conj(x_sl)
-    return np.einsum("dk,kl,dl->d", steering, cov, steering.conj(), optimize=True).real
 
 
 def narrowband_map(
@@ -93,6 +81,20 @@ def srp_power(spectra: np.ndarray, steering: np.ndarray) -> np.ndarray:
     return (y.real**2 + y.imag**2).sum(axis=(0, 1))
 
 
+def rescaled_if_overflowed(
+    values: np.ndarray, x: np.ndarray, db_map: Callable[[np.ndarray], np.ndarray], flags: set[str]
+) -> np.ndarray:
+    """``values``, the dB map of samples ``x``, when finite. Else float32 powers overflowed on huge samples:
+    ``db_map(x / peak)`` (non-finite samples as 0) plus the gain 20 log10(peak), and flag "rescaled"."""
+    if np.isfinite(values).all():
+        return values
+    x = np.where(np.isfinite(x), x, 0)
+    peak = float(np.abs(x).max())
+    values = db_map(x / peak) + np.float32(20 * np.log10(peak))
+    flags.add("rescaled")
+    return values
+
+
 def power_to_db(power: np.ndarray, floor_db: float) -> np.ndarray:
     """10 log10(power), never below ``floor_db`` (so silence and zeros give a finite floor, not -inf)."""
     floor = 10.0 ** (floor_db / 10.0)
@@ -104,6 +106,21 @@ def _as_positions(positions: np.ndarray) -> np.ndarray:
     if pos.ndim != 2 or pos.shape[1] != 2:
         raise ValueError(f"element positions must be (K, 2) metres in the array's x-y plane, got {pos.shape}")
     return pos
+
+
+def _narrow_key(positions: np.ndarray, az_deg: np.ndarray, el_deg: np.ndarray, wavelength: float) -> tuple:
+    """The cache key of :func:`steering_matrix` (and :func:`narrowband_beamformer`)."""
+    if not wavelength > 0:
+        raise ValueError(f"wavelength must be > 0 metres, got {wavelength!r}")
+    return _key(positions), _key(az_deg), _key(el_deg), (float(wavelength),), "narrow"
+
+
+def _broad_key(
+    positions: np.ndarray, az_deg: np.ndarray, el_deg: np.ndarray, freqs_hz: np.ndarray, speed: float
+) -> tuple:
+    """The cache key of :func:`broadband_steering` (and :func:`broadband_beamformer`)."""
+    freqs = tuple(float(f) for f in np.asarray(freqs_hz, dtype=np.float64).ravel())
+    return _key(positions), _key(az_deg), _key(el_deg), (*freqs, float(speed)), "broad"
 
 
 def _key(a: np.ndarray) -> tuple[tuple[int, ...], bytes]:
@@ -172,7 +189,8 @@ def csm_features(spectra, phat: bool = False):
 class CsmBeamformer:
     """Delay-and-sum power for every grid direction from CSM features: ``power(feats) = feats @ U @ V``.
 
-    Built once per (steering) and shared through :func:`csm_beamformer`; ``power`` takes NumPy (CPU) or
+    Built once per steering and shared through :func:`narrowband_beamformer` / :func:`broadband_beamformer`
+    (cached like the steering matrices); ``power`` takes NumPy (CPU) or
     torch (any device, factors copied there once) and returns the same type, shape (..., D).
     """
 
@@ -230,18 +248,28 @@ class CsmBeamformer:
         return self._torch[key]
 
 
-def csm_beamformer(steering: np.ndarray) -> CsmBeamformer:
-    """The cached CsmBeamformer of a steering array (from steering_matrix / broadband_steering)."""
-    key = id(steering)
-    hit = _CSM_CACHE.get(key)
-    if hit is not None and hit[0] is steering:
-        return hit[1]
-    bf = CsmBeamformer(steering)
-    _CSM_CACHE[key] = (steering, bf)  # steering arrays live in the lru_cache, so ids are stable
-    return bf
+def narrowband_beamformer(
+    positions: np.ndarray, az_deg: np.ndarray, el_deg: np.ndarray, wavelength: float
+) -> CsmBeamformer:
+    """The CsmBeamformer of :func:`steering_matrix`'s weights; cached per geometry, grid and λ."""
+    return _cached_beamformer(*_narrow_key(positions, az_deg, el_deg, wavelength))
 
 
-_CSM_CACHE: dict[int, tuple[np.ndarray, CsmBeamformer]] = {}
+def broadband_beamformer(
+    positions: np.ndarray,
+    az_deg: np.ndarray,
+    el_deg: np.ndarray,
+    freqs_hz: np.ndarray,
+    speed: float = SPEED_OF_SOUND,
+) -> CsmBeamformer:
+    """The CsmBeamformer of :func:`broadband_steering`'s weights; cached per geometry, grid and band."""
+    return _cached_beamformer(*_broad_key(positions, az_deg, el_deg, freqs_hz, speed))
+
+
+@lru_cache(maxsize=32)
+def _cached_beamformer(pos_k, az_k, el_k, params: tuple[float, ...], mode: str) -> CsmBeamformer:
+    """Keyed like the steering cache (:func:`_cached`), whose weights it is built from."""
+    return CsmBeamformer(_cached(pos_k, az_k, el_k, params, mode))
 
 
 def db(power, floor_db: float):

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +51,8 @@ from typing import Any
 import cv2
 import numpy as np
 import yaml
+
+from omnivla.config_utils import plain
 
 FIELDS = ("rotation_deg", "crop", "interpolation")
 _INTERPOLATION = {"linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}
@@ -104,6 +106,24 @@ def _warp_affine_tables(
     xy = np.stack([big_x >> _INTER_BITS, big_y >> _INTER_BITS], -1).clip(-32768, 32767).astype(np.int16)
     alpha = ((big_y & (_INTER_TAB - 1)) * _INTER_TAB + (big_x & (_INTER_TAB - 1))).astype(np.uint16)
     return xy, alpha
+
+
+#: least share of a resampled pixel's interpolation support that must lie on valid (finite) sensor pixels
+MIN_SUPPORT = 0.5 - 1e-4
+
+
+def normalised_warp(src: np.ndarray, warp: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """NaN-aware resampling: ``warp`` (a float32 image -> its resampled float32 image) applied to the finite
+    values (NaN/Inf as 0) and to their validity mask; each output pixel is their ratio where at least
+    :data:`MIN_SUPPORT` of its support is valid, else NaN. NaN never bleeds into valid pixels."""
+    valid = np.isfinite(src).astype(np.float32)
+    num = np.where(valid > 0, src, 0.0).astype(np.float32)
+    num_w = warp(num)
+    den_w = warp(valid)
+    out = np.full(num_w.shape, np.nan, dtype=np.float32)
+    ok = den_w >= MIN_SUPPORT
+    out[ok] = num_w[ok] / den_w[ok]
+    return out
 
 
 class CalibrationError(ValueError):
@@ -212,19 +232,11 @@ class RotateCropResize:
                 out = cv2.warpAffine(image, m, (w, h), **kw)
                 return out if box is None else np.ascontiguousarray(out[box])
 
-        finite = np.isfinite(src)
-        if finite.all():  # the usual case (preprocess replaces NaN): one warp, geometry-only support cached
+        if np.isfinite(src).all():  # the usual case (preprocess replaces NaN): one warp, cached support
             out = warp(src)
             support = self._inverse_support(src.shape, (h, w))
             return np.multiply(out, support if box is None else support[box], out=out)
-        valid = finite.astype(np.float32)
-        num = np.where(valid > 0, src, 0.0).astype(np.float32)
-        num_w = warp(num)
-        den_w = warp(valid)
-        out = np.full(num_w.shape, np.nan, dtype=np.float32)
-        ok = den_w >= 0.5 - 1e-4  # at least half of the sample's support lies inside the sensor image
-        out[ok] = num_w[ok] / den_w[ok]
-        return out
+        return normalised_warp(src, warp)
 
     @functools.lru_cache(maxsize=16)  # noqa: B019  (instances are frozen, hashable and few)
     def _region_tables(
@@ -263,7 +275,7 @@ class RotateCropResize:
             np.ones(src_hw, np.float32), m, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT
         )
         inv = np.full((h, w), np.nan, dtype=np.float32)
-        ok = den >= 0.5 - 1e-4
+        ok = den >= MIN_SUPPORT
         inv[ok] = 1.0 / den[ok]
         inv.setflags(write=False)
         return inv
@@ -277,7 +289,7 @@ def load_calibration(path_or_dict: Any, sensor_name: str) -> Any:
     if isinstance(path_or_dict, RotateCropResize | Homography | AngularProjection):
         return path_or_dict
     if isinstance(path_or_dict, Mapping):
-        return _select(_plain(path_or_dict), sensor_name, f"calibration for sensor '{sensor_name}'")
+        return _select(plain(path_or_dict), sensor_name, f"calibration for sensor '{sensor_name}'")
     if not isinstance(path_or_dict, str | Path):
         raise CalibrationError(
             f"calibration for sensor '{sensor_name}' must be a dict or a YAML file path, "
@@ -311,9 +323,9 @@ def _build(data: Mapping[str, Any], where: str) -> Any:
     from omnivla.sensors.projection import AngularProjection, Homography
 
     if "homography" in data:
-        return Homography.from_dict(_plain(data), where)
+        return Homography.from_dict(plain(data), where)
     if "projection" in data:
-        return AngularProjection.from_dict(_plain(data), where)
+        return AngularProjection.from_dict(plain(data), where)
     return RotateCropResize.from_dict(data, where)
 
 
@@ -330,15 +342,6 @@ def apply_calibration(
     return calibration.apply(values, image_hw, **region)
 
 
-def _plain(data: Any) -> Any:
-    """Mapping/sequence containers (e.g. OmegaConf DictConfig/ListConfig) -> plain dict/list."""
-    if isinstance(data, Mapping):
-        return {str(k): _plain(v) for k, v in data.items()}
-    if isinstance(data, Sequence) and not isinstance(data, str | bytes):
-        return [_plain(v) for v in data]
-    return data
-
-
 def _number(value: Any, field: str, source: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise CalibrationError(f"{source}: field '{field}' must be a number, got {value!r}")
@@ -352,7 +355,7 @@ def _check_rotation(value: Any, source: str) -> float:
 
 
 def _check_crop(value: Any, source: str) -> tuple[float, float, float, float]:
-    value = _plain(value)
+    value = plain(value)
     if not isinstance(value, list | tuple) or len(value) != 4:
         raise CalibrationError(f"{source}: field 'crop' must be [x0, y0, x1, y1] (fractions), got {value!r}")
     x0, y0, x1, y1 = (_number(v, "crop", source) for v in value)

@@ -13,7 +13,14 @@ from typing import Any
 import cv2
 import numpy as np
 
-from omnivla.sensors.calibration import _INTERPOLATION, Box, CalibrationError, _check_interpolation, check_box
+from omnivla.sensors.calibration import (
+    _INTERPOLATION,
+    Box,
+    CalibrationError,
+    _check_interpolation,
+    check_box,
+    normalised_warp,
+)
 
 
 def _matrix(value: Any, shape: tuple[int, ...], name: str, where: str) -> np.ndarray:
@@ -93,19 +100,12 @@ class Homography:
         if box is not None:
             return np.ascontiguousarray(self.apply(src, (h, w))[check_box(box, (h, w))])
         m = self.matrix_for(src.shape, (h, w))
-        valid = np.isfinite(src).astype(np.float32)
-        num = np.where(valid > 0, src, 0.0).astype(np.float32)
         kw = {
             "flags": _INTERPOLATION[self.interpolation],
             "borderMode": cv2.BORDER_CONSTANT,
             "borderValue": 0.0,
         }
-        num_w = cv2.warpPerspective(num, m, (w, h), **kw)
-        den_w = cv2.warpPerspective(valid, m, (w, h), **kw)
-        out = np.full((h, w), np.nan, dtype=np.float32)
-        ok = den_w >= 0.5 - 1e-4
-        out[ok] = num_w[ok] / den_w[ok]
-        return out
+        return normalised_warp(src, lambda image: cv2.warpPerspective(image, m, (w, h), **kw))
 
 
 def fit_homography(sensor_pts: np.ndarray, rgb_pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

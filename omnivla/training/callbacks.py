@@ -6,7 +6,6 @@ import logging
 from pathlib import Path
 
 import lightning as L
-import numpy as np
 
 log = logging.getLogger(__name__)
 
@@ -57,15 +56,16 @@ class PreviewImages(L.Callback):
     def on_fit_start(self, trainer, module) -> None:
         if not trainer.is_global_zero:
             return
+        from omnivla.perception.pipeline import to_uint8_hwc
         from omnivla.perception.preview import contact_sheet, write_png
+        from omnivla.preview import pick_frames
 
         dataset = trainer.datamodule.train_set
         keys = list(module.policy.config.image_features)
-        picks = np.linspace(0, len(dataset) - 1, num=min(self.rows, len(dataset))).round().astype(int)
         rows = []
-        for i in picks:
-            sample = dataset[int(i)]
-            rows.append([(sample[k].permute(1, 2, 0).clamp(0, 1) * 255).round().byte().numpy() for k in keys])
+        for i in pick_frames(len(dataset), self.rows):
+            sample = dataset[i]
+            rows.append([to_uint8_hwc(sample[k]) for k in keys])
         write_png(self.path, contact_sheet(rows, [k.rsplit(".", 1)[-1] for k in keys]))
 
 

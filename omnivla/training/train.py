@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import logging
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from omnivla.backbones.base import format_parameter_report, parameter_report
 from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
-from omnivla.perception.pipeline import SensorPipeline, build_plugin, resolved_sensor_config
+from omnivla.perception.pipeline import SensorPipeline, build_plugin
 from omnivla.registry import BACKBONES
 from omnivla.training.callbacks import ExportPolicy, PlotMetrics, PreviewImages
 from omnivla.training.module import OmniVLAModule
@@ -165,7 +166,7 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
         ),
         resolve=True,
     )
-    pipeline_cfg["sensor"] = resolved_sensor_config(cfg.sensor, pipeline.sensors)
+    pipeline_cfg["sensor"] = copy.deepcopy(pipeline.spec["sensor"])  # the resolved sensor config
     config = backbone.make_config(
         inputs, outputs, pipeline.sensor_image_keys, pipeline_cfg, policy_device(cfg.trainer)
     )

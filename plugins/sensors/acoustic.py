@@ -19,11 +19,11 @@ import numpy as np
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap
 from omnivla.sensors.beamforming import (
-    broadband_steering,
-    csm_beamformer,
+    broadband_beamformer,
     csm_features,
     db,
     half_power_beamwidth,
+    rescaled_if_overflowed,
 )
 from omnivla.sensors.boards import load_board, positions_m
 from omnivla.sensors.calibrated import CalibratedSensor
@@ -130,10 +130,9 @@ class MicArray(CalibratedSensor):
                 f"f_min_hz/f_max_hz: no STFT bin of n_fft = {self.n_fft} at {self.sample_rate} Hz lies in "
                 f"[{f_min_hz}, {f_max_hz}] Hz"
             )
-        self._steering = broadband_steering(
+        self._bf = broadband_beamformer(
             self.element_positions, self.azimuth_deg, self.elevation_deg, self.band_hz, self.speed_of_sound
         )
-        self._bf = csm_beamformer(self._steering)
         self._torch: dict[str, Any] = {}
 
     @property
@@ -161,11 +160,8 @@ class MicArray(CalibratedSensor):
         if not np.any(x):
             flags.add("silent")
             return self._map(np.full(shape, self.floor_db, dtype=np.float32), flags)
-        values = self.maps(x[None])[0]
-        if not np.isfinite(values).all():  # float32 overflow of huge samples: rescale, add the gain back
-            peak = float(np.abs(x).max())
-            values = self.maps(x[None] / peak)[0] + np.float32(20 * np.log10(peak))
-            flags.add("rescaled")
+        values = self._maps_numpy(x[None])[0]
+        values = rescaled_if_overflowed(values, x, lambda y: self._maps_numpy(y[None])[0], flags)
         return self._map(values, flags)
 
     def maps(self, audio, backend: str = "numpy"):
@@ -175,7 +171,10 @@ class MicArray(CalibratedSensor):
         """
         if backend == "torch":
             return self._maps_torch(audio)
-        x = self._check(audio, None, batched=True)
+        return self._maps_numpy(self._check(audio, None, batched=True))
+
+    def _maps_numpy(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`maps` of already checked float32 audio (N, n_samples, n_mics)."""
         n_frames = 1 + (x.shape[1] - self.n_fft) // self.hop
         idx = np.arange(self.n_fft)[None, :] + self.hop * np.arange(n_frames)[:, None]
         frames = x[:, idx] * self._window[None, None, :, None]  # (N, F, n_fft, K)

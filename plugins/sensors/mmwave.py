@@ -26,11 +26,11 @@ import numpy as np
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap
 from omnivla.sensors.beamforming import (
-    csm_beamformer,
     csm_features,
     db,
     half_power_beamwidth,
-    steering_matrix,
+    narrowband_beamformer,
+    rescaled_if_overflowed,
 )
 from omnivla.sensors.boards import load_board, positions_m
 from omnivla.sensors.calibrated import CalibratedSensor
@@ -166,10 +166,9 @@ class MmWaveRadar(CalibratedSensor):
         self._gate_dft = (window[:, None] * dft / window.sum()).astype(np.complex64)
         self._window = window.astype(np.float32)
         self._window_gain = float(window.sum())
-        self._steering = steering_matrix(
+        self._bf = narrowband_beamformer(
             self.element_positions, self.azimuth_deg, self.elevation_deg, self.wavelength
         )
-        self._bf = csm_beamformer(self._steering)
         self._torch_dft: dict[str, Any] = {}
 
     def _set_geometry(self, p: dict[str, Any]) -> None:
@@ -230,22 +229,10 @@ class MmWaveRadar(CalibratedSensor):
         samples so large that float32 powers overflow are rescaled (flag "rescaled")."""
         x = self._check(raw, batched=False)[None]
         feats, flags = self._features(x)
-        if self.combine == "max":
-            power = self._bf.power(feats).max(axis=1)
-        else:
-            power = self._bf.power(feats.sum(axis=1))
-        values = self._db(power[0])
-        if not np.isfinite(values).all():  # float32 overflow of huge samples: rescale, add the gain back
-            x = np.where(np.isfinite(x), x, 0)
-            peak = float(np.abs(x).max())
-            feats, _ = self._features(x / peak)
-            p = (
-                self._bf.power(feats).max(axis=1)
-                if self.combine == "max"
-                else self._bf.power(feats.sum(axis=1))
-            )
-            values = self._db(p[0]) + np.float32(20 * np.log10(peak))
-            flags.add("rescaled")
+        values = self._db(self._combined_power(feats)[0])
+        values = rescaled_if_overflowed(
+            values, x, lambda y: self._db(self._combined_power(self._features(y)[0])[0]), flags
+        )
         if "silent" in flags:
             values = np.full_like(values, self.floor_db)
         return self._map(values, flags)
@@ -325,6 +312,12 @@ class MmWaveRadar(CalibratedSensor):
         if not feats.reshape(len(x), -1, self._k**2)[..., : self._k].any():
             flags.add("silent")
         return feats.reshape(len(x), -1, self._k**2), flags
+
+    def _combined_power(self, feats: np.ndarray) -> np.ndarray:
+        """Per-bin CSM features (N, gated, K²) -> power per direction (N, D), bins combined by ``combine``."""
+        if self.combine == "max":
+            return self._bf.power(feats).max(axis=1)
+        return self._bf.power(feats.sum(axis=1))
 
     def _db(self, power: np.ndarray) -> np.ndarray:
         return db(power, self.floor_db)

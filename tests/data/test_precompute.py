@@ -12,6 +12,7 @@ import torch
 
 from omnivla.data import precompute as pc
 from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
+from omnivla.data.frames import ChunkedFrames
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.perception.pipeline import SensorPipeline, precomputed_key
 
@@ -155,6 +156,8 @@ def test_video_features_encode_through_pyav_and_decode(source, tmp_path):
 
 
 def test_datamodule_reads_matching_precomputed_images_and_ignores_stale_ones(source, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     repo_id, root = source
     pipe = pipeline(alpha=0.5)
     result = pc.precompute(repo_id, root, pipe, tmp_path / "out", videos=False, progress=False)
@@ -165,12 +168,23 @@ def test_datamodule_reads_matching_precomputed_images_and_ignores_stale_ones(sou
     dm.setup()
     item = dm.train_set[0]
     assert not any(k.startswith(("observation.precomputed", "observation.sensors")) for k in item)
-    # the same pixels as computing on the fly from the raw streams
+    # the rows read hold only what the transform reads: the masked images, not the raw streams
+    read_keys = set(dm.train_set.dataset[0])
+    assert precomputed_key("thermal", "masked") in read_keys
+    assert not read_keys & {"observation.sensors.thermal", "observation.object_labels"}
+    assert precomputed_key("thermal", "raw") not in read_keys
+    # the same pixels as computing on the fly from the raw streams (every column read)
     fresh = pipeline(alpha=0.5)
-    raw_item = dm.train_set.dataset[0]
+    train_eps, _ = dm.split_episodes()
+    raw_item = ChunkedFrames(LeRobotDataset(result.repo_id, root=result.root, episodes=train_eps), 2)[0]
     assert torch.equal(
         item["observation.images.thermal"], fresh.transform_sample(raw_item)["observation.images.thermal"]
     )
+    # and the model's whole sample is the same as from every column
+    full = dm.pipeline.transform_sample(raw_item)
+    assert full.keys() == item.keys()
+    for key, value in full.items():
+        assert torch.equal(item[key], value) if isinstance(value, torch.Tensor) else item[key] == value, key
     stale = OmniVLADataModule(DatasetSource(result.repo_id, result.root), pipeline(alpha=0.7), chunk_size=2)
     assert stale.meta.total_episodes == 3
     assert not stale.pipeline.use_precomputed

@@ -14,7 +14,7 @@ import pytest
 
 from omnivla.perception.pipeline import SensorPipeline
 from omnivla.perception.representation import compose, mask_box
-from omnivla.perception.roi import SensorFrame, compose_masked, region_method
+from omnivla.perception.roi import SensorFrame, compose_masked
 from omnivla.perception.segmenter import Segmenter
 from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS
 from omnivla.sensors import calibration as calibration_module
@@ -249,7 +249,7 @@ def test_colormap_matches_the_reference_on_nan_inf_and_half_steps() -> None:
 def test_calibrated_sensors_compute_regions_and_others_fall_back(sensors) -> None:
     box = (slice(3, 20), slice(5, 31))
     for s in sensors.values():
-        assert region_method(s) == "hook" and s.region_is_exact()
+        assert callable(getattr(s, "image_region", None)) and s.region_is_exact()
     peak = SENSORS.build("mmwave", dynamic_range_db=20.0, reference_db="peak")
     assert (
         not peak.region_is_exact()

@@ -5,12 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from omnivla.sensors.beamforming import (
-    beam_power,
     broadband_steering,
     narrowband_map,
     srp_power,
     steering_matrix,
-    summed_beam_power,
 )
 
 LAMBDA = 0.005
@@ -87,23 +85,26 @@ def test_steering_is_cached_and_read_only() -> None:
     assert a is b and not a.flags.writeable
 
 
-def test_summed_power_equals_sum_of_snapshot_powers() -> None:
-    rng = np.random.default_rng(2)
+def test_beamformers_are_cached_like_the_steering() -> None:
+    from omnivla.sensors.beamforming import _cached_beamformer, narrowband_beamformer
+
     pos = _planar()
-    w = steering_matrix(pos, np.linspace(-40, 40, 9), np.linspace(-40, 40, 5), LAMBDA)
-    x = (rng.normal(size=(50, len(pos))) + 1j * rng.normal(size=(50, len(pos)))).astype(np.complex64)
-    assert np.allclose(summed_beam_power(x, w), beam_power(x, w).sum(axis=0), rtol=1e-4)
+    az, el = np.linspace(-40, 40, 8), np.linspace(-40, 40, 4)
+    bf = narrowband_beamformer(pos, az, el, LAMBDA)
+    assert bf is narrowband_beamformer(pos.copy(), az.copy(), el.copy(), LAMBDA)
+    assert _cached_beamformer.cache_info().maxsize is not None  # bounded: old geometries are evicted
+    p = bf.power(np.ones((2, bf.n_features), np.float32))
+    assert p.shape == (2, len(az) * len(el))
 
 
 def test_csm_beamformer_equals_direct_and_eq1_loop() -> None:
     """w^H R w (low-rank CSM form) == the eq. 1 loop for a single-frequency plane wave, and == srp_power."""
-    from omnivla.sensors.beamforming import csm_beamformer, csm_features
+    from omnivla.sensors.beamforming import broadband_beamformer, csm_features, narrowband_beamformer
 
     pos = _planar()
     az, el = np.linspace(-60, 60, 64), np.linspace(-40, 40, 32)
     x = _plane_wave(pos, 17.0, -8.0, LAMBDA) * (1.0 + 0.3j)
-    steer = steering_matrix(pos, az, el, LAMBDA)
-    bf = csm_beamformer(steer)
+    bf = narrowband_beamformer(pos, az, el, LAMBDA)
     got = 10 * np.log10(bf.power(csm_features(x[None, None, :].astype(np.complex64)))).reshape(32, 64)
     for i, j in ((0, 0), (10, 40), (31, 63), (int(np.argmin(abs(el + 8))), int(np.argmin(abs(az - 17))))):
         phi, theta = np.deg2rad(el[i]), np.deg2rad(az[j])
@@ -120,7 +121,7 @@ def test_csm_beamformer_equals_direct_and_eq1_loop() -> None:
     mic = rng.uniform(-0.05, 0.05, (6, 2))
     wb = broadband_steering(mic, az, el, freqs)
     spec = (rng.normal(size=(5, 40, 6)) + 1j * rng.normal(size=(5, 40, 6))).astype(np.complex64)
-    p_csm = csm_beamformer(wb).power(csm_features(spec))
+    p_csm = broadband_beamformer(mic, az, el, freqs).power(csm_features(spec))
     assert np.abs(10 * np.log10(p_csm / srp_power(spec, wb))).max() < 0.01
 
 
@@ -128,15 +129,13 @@ def test_csm_numpy_and_torch_agree() -> None:
     import pytest
 
     torch = pytest.importorskip("torch")
-    from omnivla.sensors.beamforming import csm_beamformer, csm_features
+    from omnivla.sensors.beamforming import broadband_beamformer, csm_features
 
     rng = np.random.default_rng(4)
     mic = rng.uniform(-0.05, 0.05, (6, 2))
-    wb = broadband_steering(
-        mic, np.linspace(-60, 60, 64), np.linspace(-60, 60, 32), np.linspace(500, 4000, 30)
-    )
+    grid = (np.linspace(-60, 60, 64), np.linspace(-60, 60, 32), np.linspace(500, 4000, 30))
     spec = (rng.normal(size=(3, 4, 30, 6)) + 1j * rng.normal(size=(3, 4, 30, 6))).astype(np.complex64)
-    bf = csm_beamformer(wb)
+    bf = broadband_beamformer(mic, *grid)
     a = 10 * np.log10(bf.power(csm_features(spec, phat=True)))
     b = 10 * torch.log10(bf.power(csm_features(torch.as_tensor(spec), phat=True))).numpy()
     assert a.shape == (3, 2048) and np.abs(a - b).max() < 0.01

@@ -39,22 +39,12 @@ class Pi0Backbone(BackbonePlugin):
     """Builds OmniVLA-Pi0: tiny random offline by default, ``lerobot/pi0_base`` with ``pretrained``."""
 
     policy_type = POLICY_TYPE
+    default_hub_id = "lerobot/pi0_base"
+    tuple_fields = ("image_resolution",)
 
-    def __init__(
-        self,
-        pretrained: str | None = None,
-        hub_id: str = "lerobot/pi0_base",
-        tokenizer: str | None = None,
-        tiny: dict[str, int] | None = None,
-        assets_dir: str = "data/models",
-        policy: dict[str, Any] | None = None,
-    ) -> None:
-        self.pretrained = pretrained
-        self.hub_id = hub_id  # what preset=paper sets `pretrained` to
+    def __init__(self, tokenizer: str | None = None, **common: Any) -> None:
+        super().__init__(**common)
         self.tokenizer = tokenizer
-        self.tiny = tiny
-        self.assets_dir = assets_dir
-        self.policy_overrides = dict(policy or {})
 
     def preflight(self) -> None:
         if self.pretrained:
@@ -62,37 +52,27 @@ class Pi0Backbone(BackbonePlugin):
             if self.tokenizer:
                 resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
 
-    def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
-        from .modeling import OmniVLAPi0Config  # registers the policy type before configs load
+    def config_class(self) -> type:
+        from .modeling import OmniVLAPi0Config
 
+        return OmniVLAPi0Config
+
+    def backbone_fields(self, sensor_image_keys: list[str]) -> dict[str, Any]:
         if self.pretrained:
-            self.preflight()
-            fields = checkpoint_fields(self.pretrained, list(sensor_image_keys))
+            fields = checkpoint_fields(self.pretrained, sensor_image_keys)
             fields["tokenizer_name"] = self.tokenizer or fields.get("tokenizer_name") or PALIGEMMA_TOKENIZER
-        elif self.tiny is not None:
+            return fields
+        if self.tiny is not None:
             spec = TinyPi0Spec(**self.tiny)
             folder = Path(self.assets_dir).expanduser().resolve() / f"tiny_tokenizer_{spec.vocab_size}"
-            fields = {
+            return {
                 "tokenizer_name": str(write_tiny_tokenizer(folder, spec.vocab_size)),
                 "tiny_gemma": dict(self.tiny),
                 "image_resolution": (spec.image_size, spec.image_size),
             }
-        else:  # gemma_2b + gemma_300m from scratch
-            tokenizer = resolve_pretrained(self.tokenizer or PALIGEMMA_TOKENIZER, "PaliGemma tokenizer")
-            fields = {"tokenizer_name": tokenizer}
-        fields.update(self.policy_overrides)
-        if "image_resolution" in fields:
-            fields["image_resolution"] = tuple(fields["image_resolution"])
-        return OmniVLAPi0Config(
-            input_features=input_features,
-            output_features=output_features,
-            sensor_image_keys=list(sensor_image_keys),
-            omnivla_pipeline=pipeline,
-            device=device,
-            pretrained_path=self.pretrained,
-            push_to_hub=False,
-            **fields,
-        )
+        # gemma_2b + gemma_300m from scratch
+        tokenizer = resolve_pretrained(self.tokenizer or PALIGEMMA_TOKENIZER, "PaliGemma tokenizer")
+        return {"tokenizer_name": tokenizer}
 
     def policy_class(self) -> type:
         from .modeling import OmniVLAPi0Policy

@@ -6,7 +6,6 @@ lerobot's module globals are never touched. With ``pretrained`` set, real weight
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -29,14 +28,11 @@ from torch import nn
 from transformers import CONFIG_MAPPING
 from transformers.utils import cached_file
 
-from omnivla.backbones.base import copy_missing_projectors
-from omnivla.backbones.mixins import PROJECTOR_PREFIX, SensorProjectorModel, SensorProjectorPolicy
-from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, TinyPi0Spec
-
-log = logging.getLogger(__name__)
+from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
+from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, POLICY_TYPE, TinyPi0Spec
 
 
-@PreTrainedConfig.register_subclass("omnivla_pi0")
+@PreTrainedConfig.register_subclass(POLICY_TYPE)
 @dataclass
 class OmniVLAPi0Config(PI0Config):
     """Pi0 config plus the sensor image keys, the sensor pipeline and an optional tiny architecture."""
@@ -183,7 +179,7 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
     """lerobot PI0Policy with per-sensor projectors."""
 
     config_class = OmniVLAPi0Config
-    name = "omnivla_pi0"
+    name = POLICY_TYPE
     parameter_groups = {
         "vision encoder": ("vision_tower",),
         "sensor projectors": ("sensor_projectors",),
@@ -244,8 +240,8 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
 
         lerobot's PI0Policy.from_pretrained loads with strict=True and, on any error (such as the sensor
         projectors a pi0_base checkpoint lacks), prints a warning and returns the randomly initialised
-        model. Here missing sensor projectors are copied from the loaded RGB projector, and any other
-        mismatch raises.
+        model. Here the weights go through ``adopt_loaded_weights`` (shared with SmolVLA): missing sensor
+        projectors are copied from the loaded RGB projector, and any other mismatch raises.
         """
         path = str(pretrained_name_or_path)
         if config is None:
@@ -253,16 +249,7 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
         policy = cls(config)
         state = policy._fix_pytorch_state_dict_keys(load_file(cached_file(path, "model.safetensors")), config)
         state = {k if k.startswith("model.") else f"model.{k}": v for k, v in state.items()}
-        missing, unexpected = policy.load_state_dict(state, strict=False)
-        policy.projectors_copied_from_rgb = copy_missing_projectors(
-            policy.model.sensor_projectors, policy.model.rgb_projector, missing, PROJECTOR_PREFIX
-        )
-        missing = [k for k in missing if not k.startswith(PROJECTOR_PREFIX)]
-        if missing or unexpected:
-            message = f"{path}: missing keys {missing[:8]}, unexpected keys {unexpected[:8]}"
-            if strict:
-                raise RuntimeError(message)
-            log.warning("checkpoint mismatch: %s", message)
+        policy.adopt_loaded_weights(*policy.load_state_dict(state, strict=False), path, strict)
         policy.to(config.device)
         policy.eval()
         return policy

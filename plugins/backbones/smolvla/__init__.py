@@ -21,22 +21,12 @@ class SmolVLABackbone(BackbonePlugin):
     """Builds OmniVLA-SmolVLA: tiny random offline by default; ``pretrained`` loads e.g. smolvla_base."""
 
     policy_type = POLICY_TYPE
+    default_hub_id = "lerobot/smolvla_base"
+    tuple_fields = ("resize_imgs_with_padding",)
 
-    def __init__(
-        self,
-        pretrained: str | None = None,
-        hub_id: str = "lerobot/smolvla_base",
-        vlm_model_name: str | None = None,
-        tiny: dict[str, int] | None = None,
-        assets_dir: str = "data/models",
-        policy: dict[str, Any] | None = None,
-    ) -> None:
-        self.pretrained = pretrained
-        self.hub_id = hub_id  # what preset=paper sets `pretrained` to
+    def __init__(self, vlm_model_name: str | None = None, **common: Any) -> None:
+        super().__init__(**common)
         self.vlm_model_name = vlm_model_name
-        self.tiny = tiny
-        self.assets_dir = assets_dir
-        self.policy_overrides = dict(policy or {})
 
     def preflight(self) -> None:
         if self.pretrained:
@@ -44,40 +34,30 @@ class SmolVLABackbone(BackbonePlugin):
             if self.vlm_model_name:
                 resolve_pretrained(self.vlm_model_name, "SmolVLM")
 
-    def make_config(self, input_features, output_features, sensor_image_keys, pipeline, device):
-        from .modeling import OmniVLASmolVLAConfig  # registers the policy type before configs load
+    def config_class(self) -> type:
+        from .modeling import OmniVLASmolVLAConfig
 
+        return OmniVLASmolVLAConfig
+
+    def backbone_fields(self, sensor_image_keys: list[str]) -> dict[str, Any]:
         if self.pretrained:
-            self.preflight()
-            fields = checkpoint_fields(self.pretrained, list(sensor_image_keys))
+            fields = checkpoint_fields(self.pretrained, sensor_image_keys)
             fields["load_vlm_weights"] = False  # every weight, the VLM's included, comes from the checkpoint
             fields["vlm_model_name"] = self.vlm_model_name or fields.get("vlm_model_name") or DEFAULT_VLM
-        elif self.tiny is not None:
+            return fields
+        if self.tiny is not None:
             spec = TinyVLMSpec(**self.tiny)
             vlm = str(Path(self.assets_dir).expanduser().resolve() / f"tiny_smolvlm_{_spec_tag(spec)}")
             write_tiny_smolvlm(vlm, spec)
-            fields = {
+            return {
                 "vlm_model_name": vlm,
                 "tiny_vlm": dict(self.tiny),
                 "resize_imgs_with_padding": (spec.image_size, spec.image_size),
                 "num_vlm_layers": spec.text_layers,
             }
-        else:  # a real SmolVLM, new action expert
-            vlm = resolve_pretrained(self.vlm_model_name or DEFAULT_VLM, "SmolVLM")
-            fields = {"vlm_model_name": vlm, "load_vlm_weights": True}
-        fields.update(self.policy_overrides)
-        if "resize_imgs_with_padding" in fields:
-            fields["resize_imgs_with_padding"] = tuple(fields["resize_imgs_with_padding"])
-        return OmniVLASmolVLAConfig(
-            input_features=input_features,
-            output_features=output_features,
-            sensor_image_keys=list(sensor_image_keys),
-            omnivla_pipeline=pipeline,
-            device=device,
-            pretrained_path=self.pretrained,
-            push_to_hub=False,
-            **fields,
-        )
+        # a real SmolVLM, new action expert
+        vlm = resolve_pretrained(self.vlm_model_name or DEFAULT_VLM, "SmolVLM")
+        return {"vlm_model_name": vlm, "load_vlm_weights": True}
 
     def policy_class(self) -> type:
         from .modeling import OmniVLASmolVLAPolicy

@@ -18,9 +18,10 @@ from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatc
 
 from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
+from omnivla_plugins.backbones.smolvla import POLICY_TYPE
 
 
-@PreTrainedConfig.register_subclass("omnivla_smolvla")
+@PreTrainedConfig.register_subclass(POLICY_TYPE)
 @dataclass
 class OmniVLASmolVLAConfig(SmolVLAConfig):
     """SmolVLA config plus the sensor image keys and the sensor pipeline that produced them."""
@@ -38,7 +39,7 @@ class OmniVLASmolVLAConfig(SmolVLAConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.prefix_length > 0:
-            raise ValueError("omnivla_smolvla does not support prefix_length > 0 (prefix padding)")
+            raise ValueError(f"{POLICY_TYPE} does not support prefix_length > 0 (prefix padding)")
 
 
 class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
@@ -87,7 +88,7 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
     """lerobot SmolVLAPolicy with per-sensor projectors; loads and saves like any lerobot policy."""
 
     config_class = OmniVLASmolVLAConfig
-    name = "omnivla_smolvla"
+    name = POLICY_TYPE
     parameter_groups = {
         "vision encoder": ("vision_model",),
         "sensor projectors": ("sensor_projectors",),
