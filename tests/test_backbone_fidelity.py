@@ -190,6 +190,10 @@ def test_checkpoint_that_does_not_fit_is_refused_naming_the_keys(backbone, asset
     torch.testing.assert_close(
         relaxed.model.action_in_proj.weight, trained.model.action_in_proj.weight, rtol=0, atol=0
     )
+    _, configured = _from_pretrained(backbone, tmp_path / "omni", [THERMAL], assets, {"strict_load": False})
+    torch.testing.assert_close(  # backbone.strict_load=false: the training path loads it too
+        configured.model.action_in_proj.weight, trained.model.action_in_proj.weight, rtol=0, atol=0
+    )
 
 
 @pytest.mark.parametrize("backbone", ["pi0"])  # SmolVLA's connector is one tensor: never partly present

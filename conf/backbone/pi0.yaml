@@ -2,6 +2,8 @@
 plugin: pi0
 hub_id: lerobot/pi0_base
 pretrained: null
+# a pretrained checkpoint must fit tensor by tensor; false: load anyway and log what did not fit
+strict_load: true
 # null: the checkpoint's tokenizer, else google/paligemma-3b-pt-224
 tokenizer: null
 tiny: {}

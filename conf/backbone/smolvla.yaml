@@ -2,6 +2,8 @@
 plugin: smolvla
 hub_id: lerobot/smolvla_base
 pretrained: null
+# a pretrained checkpoint must fit tensor by tensor; false: load anyway and log what did not fit
+strict_load: true
 # null: the checkpoint's VLM when `pretrained` is set (SmolVLM2-500M-Video-Instruct for smolvla_base)
 vlm_model_name: null
 tiny: {}

@@ -167,8 +167,11 @@ class BackbonePlugin(ABC):
         tiny: dict[str, int] | None = None,
         assets_dir: str = "data/models",
         policy: dict[str, Any] | None = None,
+        strict_load: bool = True,
     ) -> None:
         self.pretrained = pretrained
+        #: a pretrained checkpoint must fit tensor by tensor (False: load anyway, logging what did not fit)
+        self.strict_load = bool(strict_load)
         self.hub_id = self.default_hub_id if hub_id is None else hub_id
         self.tiny = tiny
         self.assets_dir = assets_dir
@@ -228,5 +231,5 @@ class BackbonePlugin(ABC):
         """A fresh policy, or pretrained weights when the config names them."""
         cls = self.policy_class()
         if config.pretrained_path:
-            return cls.from_pretrained(str(config.pretrained_path), config=config)
+            return cls.from_pretrained(str(config.pretrained_path), config=config, strict=self.strict_load)
         return cls(config)

@@ -84,6 +84,10 @@ class SensorProjectorPolicy:
                 f"{len(unexpected)} unexpected keys {list(unexpected)[:8]}"
             )
             if strict:
+                message += (
+                    " (backbone.strict_load=false loads it anyway, leaving the missing tensors initialised)"
+                )
+            if strict:
                 raise RuntimeError(message)
             log.warning("checkpoint mismatch (strict=False): %s", message)
         self.projectors_copied_from_rgb = copied
