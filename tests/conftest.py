@@ -24,7 +24,12 @@ TINY_DATA = ["data.episodes_per_task=2", "data.episode_length=12"]
 
 
 def compose_config(overrides: list[str], out_dir: Path | None = None) -> DictConfig:
-    """The config `python train.py <overrides>` would get, with Hydra's runtime fields set."""
+    """The config `python train.py <overrides>` would get, with Hydra's runtime fields set.
+
+    Tests run on ``preset=smoke`` (the smallest backbone, a short schedule) unless they name a preset.
+    """
+    if not any(o.split("=", 1)[0].lstrip("+~") == "preset" for o in overrides):
+        overrides = ["preset=smoke", *overrides]
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("train", overrides=overrides, return_hydra_config=True)
@@ -43,4 +48,4 @@ def data_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def tiny_overrides(data_dir) -> list[str]:
-    return [f"data.dir={data_dir}", *TINY_DATA, "train.batch_size=2", "logger=csv"]
+    return ["preset=smoke", f"data.dir={data_dir}", *TINY_DATA, "train.batch_size=2", "logger=csv"]

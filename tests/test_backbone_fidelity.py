@@ -91,7 +91,15 @@ def test_pi0_padded_steps_no_longer_count_in_the_loss(assets):
 
 @pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
 def test_freezing_follows_the_paper_and_is_configurable(backbone, assets):
-    _, policy, _, _ = make_tiny(backbone, [THERMAL], assets)
+    _, random_encoder, _, _ = make_tiny(
+        backbone, [THERMAL], assets
+    )  # tiny random weights: the encoder trains
+    report = parameter_report(random_encoder)
+    assert report["vision encoder"]["trainable"] > 0  # all of it but, for Pi0, the unused pooling head
+
+    _, policy, _, _ = make_tiny(
+        backbone, [THERMAL], assets, freeze_vision_encoder=True
+    )  # the paper's freezing
     report = parameter_report(policy)
     assert report["vision encoder"]["trainable"] == 0 < report["vision encoder"]["total"]
     assert report["sensor projectors"]["trainable"] == report["sensor projectors"]["total"] > 0

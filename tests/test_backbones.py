@@ -28,7 +28,7 @@ def assets(tmp_path_factory):
 
 @pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
 def test_sensor_projectors_start_as_rgb_projector_and_train_while_vision_is_frozen(backbone, assets):
-    _, policy, pre, _ = make_tiny(backbone, SENSORS, assets)
+    _, policy, pre, _ = make_tiny(backbone, SENSORS, assets, freeze_vision_encoder=True)
     rgb_state = policy.model.rgb_projector.state_dict()
     assert set(policy.model.sensor_projectors) == {"thermal", "mmwave"}
     for proj in policy.model.sensor_projectors.values():
@@ -143,3 +143,44 @@ def test_unreachable_pretrained_id_fails_fast_with_instructions(backbone, hub_id
     assert time.monotonic() - start < 10
     message = str(err.value)
     assert hub_id in message and "--local-dir" in message and "python train.py" in message
+
+
+def test_sincos_code_is_unique_smooth_and_linear_in_the_patch_position():
+    """The property that lets a read-out generalise to unseen places (MAE's 2-D sin-cos code)."""
+    from omnivla.backbones.tiny_init import sincos_2d
+
+    grid, dim = 8, 64
+    code = sincos_2d(grid, dim).double()
+    rows, cols = torch.meshgrid(torch.arange(grid), torch.arange(grid), indexing="ij")
+    place = torch.stack([rows.flatten(), cols.flatten()], 1).double()
+    assert torch.cdist(code, code).add(torch.eye(grid * grid) * 1e9).min() > 0.1  # unique per patch
+    d_code, d_place = torch.cdist(code, code), torch.cdist(place, place)
+    neighbour = d_code[d_place == 1].max()
+    assert neighbour < d_code[d_place >= 4].min()  # nearby places have nearby codes
+    design = torch.cat([code, torch.ones(grid * grid, 1, dtype=code.dtype)], 1)
+    fit = torch.linalg.lstsq(design, place, driver="gelsd").solution
+    assert (design @ fit - place).abs().max() < 0.05  # a linear read-out gives (row, column)
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_tiny_encoders_start_from_the_sincos_code_and_a_checkpoint_keeps_its_own(backbone, assets, tmp_path):
+    from omnivla.backbones.tiny_init import sincos_2d
+
+    _, policy, _, _ = make_tiny(backbone, SENSORS, assets)
+    assert not policy.config.freeze_vision_encoder  # random weights train; a pretrained encoder is frozen
+    if backbone == "smolvla":
+        embedding = policy.model.vlm_with_expert.get_vlm_model().vision_model.embeddings.position_embedding
+    else:
+        tower = policy.model.paligemma_with_expert.paligemma.model.vision_tower
+        embedding = tower.vision_model.embeddings.position_embedding
+    n, dim = embedding.weight.shape
+    expected = sincos_2d(int(n**0.5), dim)
+    torch.testing.assert_close(embedding.weight.detach(), expected, rtol=0, atol=0)
+    assert embedding.weight.requires_grad  # a starting point: it trains with an unfrozen encoder
+    with torch.no_grad():
+        embedding.weight.add_(0.25)  # as after training
+    policy.save_pretrained(tmp_path / "policy")
+    loaded = type(policy).from_pretrained(str(tmp_path / "policy"))
+    state = loaded.state_dict()
+    key = next(k for k in state if k.endswith("embeddings.position_embedding.weight"))
+    torch.testing.assert_close(state[key], expected + 0.25, rtol=0, atol=0)

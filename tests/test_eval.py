@@ -48,6 +48,24 @@ def test_the_expert_through_the_runtime_loop_succeeds(task, sim):
     assert all(r.clipped_actions == 0 for r in results)
 
 
+class SwappedExpert(ExpertActor):
+    """The expert's motion for the scene with the hidden state moved to another candidate: the right motion
+    on the wrong object, as a policy that cannot see the hidden state would do at best."""
+
+    def start_episode(self, task: str, seed: int) -> None:
+        self._traj = self.sim.expert_trajectory(task, seed, swap_hidden=True)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_the_motion_on_the_wrong_candidate_counts_as_manipulation_not_success(task, sim):
+    results = [run_trial(SwappedExpert(sim), sim, task, seed, max_steps=40) for seed in range(4)]
+    assert all(r.manipulation and not r.right_object and not r.success for r in results), results
+    right = [run_trial(ExpertActor(sim), sim, task, seed, max_steps=40) for seed in range(4)]
+    assert all(r.manipulation and r.success for r in right)
+    summary = summarize(results)[task]
+    assert summary["manipulation_rate"] == 1.0 and summary["stage1_rate"] == 0.0
+
+
 class Constant:
     def __init__(self, action):
         self.action = np.asarray(action, dtype=np.float32)
@@ -68,7 +86,7 @@ def test_nonfinite_actions_fail_the_trial_and_evaluation_goes_on(sim):
 
 def test_out_of_range_actions_are_clipped_and_counted_and_a_stuck_policy_times_out(sim):
     far = run_trial(Constant([5.0, -5.0, 9.0, 3.0]), sim, "mmwave", 0, max_steps=6)
-    assert far.clipped_actions == 6 and not far.success
+    assert far.clipped_actions == 6 and not far.success and not far.manipulation
     assert far.failure == "timeout after 6 steps" and not far.right_object
 
 

@@ -22,13 +22,16 @@ TABLE_I = {
 }
 
 
-def metrics(success: float, score: float, stage1: float | None = None, trials: int = 25) -> dict:
+def metrics(
+    success: float, score: float, stage1: float | None = None, trials: int = 25, manipulation: float = 1.0
+) -> dict:
     return {
         "trials": trials,
         "success_rate": success,
         "task_score": score,
         "stage1_rate": stage1 if stage1 is not None else 2 * score - success,
         "stage2_rate": success,
+        "manipulation_rate": manipulation,
         "mean_steps": 20.0,
     }
 
@@ -42,6 +45,7 @@ def make_run(
     failed: str | None = None,
     trained: bool = True,
     choices: dict | None = None,
+    sensors: list[str] | None = None,
 ) -> Path:
     """A run folder as `python train.py -m` leaves it (.hydra files, metrics.json, eval/summary.json)."""
     run = root / name
@@ -52,6 +56,8 @@ def make_run(
         "train": {"max_steps": 300},
         "backbone": {"plugin": "x"},
     }
+    if sensors:
+        config["sensor"] = {name: {"plugin": name} for name in sensors}
     OmegaConf.save(OmegaConf.create(config), run / ".hydra" / "config.yaml")
     OmegaConf.save(OmegaConf.create(overrides), run / ".hydra" / "overrides.yaml")
     all_choices = {"backbone": "smolvla", "preset": "tiny", "hydra/launcher": "basic"} | (choices or {})
@@ -114,6 +120,8 @@ def test_table_i_is_laid_out_like_the_paper_and_failed_runs_are_listed(table1_ru
     start = lines.index(header)
     assert lines[start + 2 : start + 5] == rows  # paper row order, below the separator
     assert "trials per task: 25" in text and "fixed: backbone=smolvla, preset=tiny" in text
+    paper = text.index("The paper's numbers (Table I)")  # beside ours, after our table
+    assert start < paper and "| OmniVLA | 80% | 84% | 88% | 84% | 0.91 | 0.88 | 0.92 | 0.90 |" in text[paper:]
     assert "## Failed runs" in text and "9_smolvla-thermal-rgb`: RuntimeError: CUDA out of memory" in text
     assert "10_smolvla-acoustic-raw` (metrics.json, no eval/summary.json)" in text
     assert "11_smolvla-mmwave-raw` (no metrics.json" in text
@@ -146,23 +154,25 @@ def test_table_iii_stage_rates_per_method(tmp_path):
                 f"adapt.init={init}",
             ]
             overrides += ["adapt.pretrained.masked=/runs/a/policy", "adapt.pretrained.raw=/runs/b/policy"]
-            summary = {task: metrics(stage2, 0.5 * (stage1 + stage2), stage1)}
+            summary = {task: metrics(stage2, 0.5 * (stage1 + stage2), stage1, manipulation=0.96)}
             make_run(tmp_path / "adapt", f"{job}_{init}-{representation}", "table3_adapt", overrides, summary)
             job += 1
     text = write_report(tmp_path / "adapt").read_text()
     assert (
-        "| adapt.init / representation | Thermal stage 1 | Thermal stage 2 | mmWave stage 1 | mmWave stage 2 "
-        "| Acoustic stage 1 | Acoustic stage 2 |"
+        "| adapt.init / representation | Thermal stage 1 | Thermal stage 2 | Thermal manipulation "
+        "| mmWave stage 1 | mmWave stage 2 | mmWave manipulation | Acoustic stage 1 | Acoustic stage 2 "
+        "| Acoustic manipulation |"
     ) in text
     lines = text.splitlines()
     stage_rows = [
         ln for ln in lines if ln.startswith(("| OmniVLA-Base", "| Pretrained")) and "stage" not in ln
     ]
     assert stage_rows[-3:] == [
-        "| OmniVLA-Base | 100% | 24% | 56% | 40% | 76% | 16% |",
-        "| Pretrained VLA-RAW | 76% | 84% | 52% | 76% | 60% | 92% |",
-        "| Pretrained OmniVLA | 100% | 92% | 92% | 80% | 92% | 92% |",
+        "| OmniVLA-Base | 100% | 24% | 96% | 56% | 40% | 96% | 76% | 16% | 96% |",
+        "| Pretrained VLA-RAW | 76% | 84% | 96% | 52% | 76% | 96% | 60% | 92% | 96% |",
+        "| Pretrained OmniVLA | 100% | 92% | 96% | 92% | 80% | 96% | 92% | 92% | 96% |",
     ]
+    assert "The paper's numbers (Table III, stage 1 / stage 2)" in text
     assert "| Pretrained OmniVLA | 92% | 80% | 92% | 88% |" in text  # success rates, average 88%
     assert (tmp_path / "adapt" / "report" / "table3_adapt_success.png").exists()
 
@@ -234,3 +244,25 @@ def test_cli_writes_the_report_where_asked(table1_runs, tmp_path):
         "report.json",
         "table1_representation_success.png",
     }
+
+
+def test_a_failed_or_unfinished_cell_is_shown_in_the_table_not_dropped(tmp_path):
+    root = tmp_path / "multirun"
+    for job, (sensor, status) in enumerate(
+        [("thermal", "ok"), ("mmwave", "failed"), ("acoustic", "running")]
+    ):
+        make_run(
+            root,
+            f"{job}_smolvla-{sensor}-masked",
+            "table1_representation",
+            [f"sensor={sensor}", "representation=masked"],
+            summary={sensor: metrics(0.8, 0.9)} if status == "ok" else None,
+            failed="FloatingPointError: non-finite training loss nan at step 12"
+            if status == "failed"
+            else None,
+            trained=status != "running",
+            choices={"sensor": sensor, "representation": "masked"},
+            sensors=[sensor],
+        )
+    text = write_report(root).read_text()
+    assert "| all runs | 80% | failed | incomplete | – | 0.90 | failed | incomplete | – |" in text

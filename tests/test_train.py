@@ -108,6 +108,11 @@ def test_dataset_without_the_sensor_stream_is_named(tiny_overrides, tmp_path):
         SENSORS.register("test_lidar")(type("Lidar", (thermal_cls,), {}))
     # the synthetic dataset has thermal/mmwave/acoustic streams, not observation.sensors.test_lidar
     cfg = compose_config([*tiny_overrides, "+sensor.lidar.plugin=test_lidar"], tmp_path)
+    with pytest.raises(ValueError, match=r"data.tasks: the tabletop has no task \['lidar'\]"):
+        build(cfg)  # the sensors name the tasks by default; lidar has none
+    cfg = compose_config(
+        [*tiny_overrides, "+sensor.lidar.plugin=test_lidar", "data.tasks=[thermal]"], tmp_path
+    )
     with pytest.raises(MissingStreamError, match=r"synthetic_tabletop.*observation\.sensors\.test_lidar"):
         build(cfg)
 
@@ -161,3 +166,32 @@ def test_wandb_run_is_grouped_and_tagged_by_the_config_choices(tiny_overrides, t
     assert init["group"] == "pi0-mmwave"
     assert {"backbone:pi0", "sensor:mmwave", "representation:raw", "segmenter:oracle"} <= set(init["tags"])
     assert init["name"] == "pi0-mmwave-raw" and wandb_logger._offline
+
+
+def test_state_dropout_hides_the_state_of_some_samples_in_training_only():
+    from omnivla.training.module import OmniVLAModule, drop_state
+
+    torch.manual_seed(0)
+    state = torch.randn(2000, 6) + 3.0
+    out = drop_state({"observation.state": state, "action": state}, 0.5)
+    hidden = (out["observation.state"] == 0).all(dim=1)
+    assert 0.45 < hidden.float().mean() < 0.55  # about half the samples, whole rows
+    torch.testing.assert_close(out["observation.state"][~hidden], state[~hidden], rtol=0, atol=0)
+    assert out["action"] is state  # only the state is touched
+
+    seen = []
+
+    class Policy(torch.nn.Module):
+        def forward(self, batch):
+            seen.append(batch["observation.state"].clone())
+            return batch["observation.state"].sum(), {}
+
+    module = OmniVLAModule(Policy(), lambda b: b, lambda a: a, max_steps=1, state_dropout=0.9)
+    batch = {"observation.state": torch.ones(64, 4), "action": torch.ones(64, 1, 4)}
+    module.train()
+    module._loss(batch)
+    module.eval()
+    module._loss(batch)
+    assert (seen[0] == 0).all(dim=1).sum() > 40 and (seen[1] == 1).all()  # never at evaluation
+    with pytest.raises(ValueError, match="train.state_dropout"):
+        OmniVLAModule(Policy(), None, None, max_steps=1, state_dropout=1.0)

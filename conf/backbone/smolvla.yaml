@@ -6,12 +6,19 @@ pretrained: null
 strict_load: true
 # null: the checkpoint's VLM when `pretrained` is set (SmolVLM2-500M-Video-Instruct for smolvla_base)
 vlm_model_name: null
-tiny: {}
+# The tiny random SmolVLM (preset=paper loads pretrained weights instead). 8-pixel patches: 16 tokens per 64x64
+# image (16-pixel ones gave 4), two vision layers of width 64; every TinyVLMSpec field can be set here.
+tiny:
+  patch_size: 8
+  vision_hidden: 64
+  vision_layers: 2
 assets_dir: ${data.dir}/models
 # Any SmolVLAConfig field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, optimizer_lr.
+# A tiny random vision encoder trains (frozen random features cannot be taught where an object is); a
+# pretrained one is frozen as in the paper. backbone.policy.freeze_vision_encoder=true|false decides either way.
 policy:
   chunk_size: 10
-  n_action_steps: 10
+  n_action_steps: 5   # re-plan every 5 steps (half a chunk): closed-loop corrections
   num_steps: 4
   scheduler_warmup_steps: 10
   optimizer_lr: 1.0e-3

@@ -2,7 +2,7 @@
 # into `dir` and reused after (keyed by a hash of these settings), like the synthetic tabletop.
 kind: mujoco
 dir: data
-tasks: [thermal, mmwave, acoustic]   # and pick_place (the generic corpus of everyday objects)
+tasks: ${oc.dict.keys:sensor}        # the run's sensors name its tasks; also pick_place (everyday objects)
 sensors: [thermal, mmwave, acoustic]
 episodes_per_task: 4
 episode_length: 60

@@ -1,7 +1,8 @@
 # The embedded synthetic multi-sensor tabletop, generated on first use into `dir` and reused after.
 kind: synthetic
 dir: data
-tasks: [thermal, mmwave, acoustic]
+# the run's sensors name its tasks (sensor=thermal trains on the thermal task; sensor=all on all three)
+tasks: ${oc.dict.keys:sensor}
 sensors: [thermal, mmwave, acoustic]
 episodes_per_task: 4
 episode_length: 30

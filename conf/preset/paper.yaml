@@ -7,6 +7,7 @@ backbone:
   tiny: null
   policy: null
 train:
+  state_dropout: 0.0
   max_steps: 50000
   batch_size: 32
   num_workers: 8

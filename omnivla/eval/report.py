@@ -234,6 +234,17 @@ def task_columns(runs: Sequence[Run]) -> list[str]:
     return [t for t in TASK_ORDER if t in tasks] + sorted(tasks - set(TASK_ORDER))
 
 
+def run_tasks(run: Run) -> list[str]:
+    """The tasks a run was to be evaluated on: its eval.task, else its sensors (``task: auto``)."""
+    task = OmegaConf.select(run.config, "eval.task", default=None)
+    if isinstance(task, str) and task not in ("auto", "all"):
+        return [task]
+    if OmegaConf.is_list(task):
+        return [str(t) for t in task]
+    sensors = OmegaConf.select(run.config, "sensor", default=None)
+    return [str(name) for name in sensors] if OmegaConf.is_dict(sensors) else []
+
+
 def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
     """Rows (the compared settings) x task columns, each cell the mean over the runs in it."""
     evaluated = [r for r in runs if r.status == "ok"]
@@ -244,6 +255,16 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
         values = tuple(run.value(k) for k in keys)
         row = rows.setdefault(values, {"params": dict(zip(keys, values, strict=True)), "runs": []})
         row["runs"].append(run)
+    # a cell whose training or evaluation failed (or never finished) is shown as such, never dropped
+    unfinished: dict[tuple[str, ...], dict[str, str]] = {}
+    for run in runs:
+        if run.status in ("failed", "incomplete"):
+            values = tuple(run.value(k) for k in keys)
+            rows.setdefault(values, {"params": dict(zip(keys, values, strict=True)), "runs": []})
+            for task in run_tasks(run) or tasks:
+                unfinished.setdefault(values, {})[task] = run.status
+                if task not in tasks:
+                    tasks.append(task)
     out_rows = []
     for values in sorted(rows, key=lambda vs: [_sort_key(k, v) for k, v in zip(keys, vs, strict=True)]):
         row = rows[values]
@@ -254,6 +275,7 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
                 continue
             cells[task] = {m: _mean([f[m] for f in found]) for m in METRIC_KEYS if all(m in f for f in found)}
             cells[task] |= {"trials": sum(int(f.get("trials", 0)) for f in found), "runs": len(found)}
+        failed = {t: status for t, status in unfinished.get(values, {}).items() if t not in cells}
         average = {
             m: _mean([c[m] for c in cells.values()])
             for m in METRIC_KEYS
@@ -264,7 +286,8 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
                 "label": row_label(row["params"]),
                 "params": row["params"],
                 "cells": cells,
-                "average": average,
+                "failed": failed,
+                "average": average if not failed else {},
                 "run_dirs": [str(r.path) for r in row["runs"]],
             }
         )
@@ -329,23 +352,35 @@ def main_table(table: dict[str, Any]) -> str:
     ]
     for row in table["rows"]:
         cells = [row["cells"].get(t) for t in tasks] + [row["average"] or None]
-        rates = [_pct(c["success_rate"]) if c and "success_rate" in c else "–" for c in cells]
-        scores = [f"{c['task_score']:.2f}" if c and "task_score" in c else "–" for c in cells]
+        failed = [*(row.get("failed", {}).get(t) for t in tasks), None]
+        rates = [
+            _pct(c["success_rate"]) if c and "success_rate" in c else (f or "–")
+            for c, f in zip(cells, failed, strict=True)
+        ]
+        scores = [
+            f"{c['task_score']:.2f}" if c and "task_score" in c else (f or "–")
+            for c, f in zip(cells, failed, strict=True)
+        ]
         lines.append(f"| {row['label']} | " + " | ".join(rates + scores) + " |")
     return "\n".join(lines)
 
 
+STAGE_COLUMNS = {"stage1_rate": "stage 1", "stage2_rate": "stage 2", "manipulation_rate": "manipulation"}
+
+
 def stage_table(table: dict[str, Any]) -> str:
-    """Table III layout: stage 1 (right object) and stage 2 (manipulation done) rates per task."""
+    """Table III layout: stage 1 (right object) and stage 2 (task done) rates per task, and the manipulation
+    rate (the motion done on whichever candidate was grasped: near the expert's for a policy that learned
+    the motion, whatever its choice)."""
     tasks = table["tasks"]
     head = " / ".join(table["row_keys"]) or "runs"
-    columns = [f"{_task_name(t)} stage {s}" for t in tasks for s in (1, 2)]
+    columns = [f"{_task_name(t)} {name}" for t in tasks for name in STAGE_COLUMNS.values()]
     lines = [f"| {head} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
     for row in table["rows"]:
         values = []
         for task in tasks:
             cell = row["cells"].get(task)
-            values += [_pct(cell[m]) if cell and m in cell else "–" for m in ("stage1_rate", "stage2_rate")]
+            values += [_pct(cell[m]) if cell and m in cell else "–" for m in STAGE_COLUMNS]
         lines.append(f"| {row['label']} | " + " | ".join(values) + " |")
     return "\n".join(lines)
 
@@ -376,6 +411,9 @@ def markdown(report: dict[str, Any], plots: dict[str, list[str]]) -> str:
             out += ["", "No evaluated run (eval/summary.json) in this experiment."]
             continue
         out += ["", "Success rate and task score:", "", main_table(table), ""]
+        if name in PAPER_TABLES:
+            caption, paper = PAPER_TABLES[name]
+            out += [f"The paper's numbers ({caption}):", "", paper, ""]
         out += ["Per-stage success rate:", "", stage_table(table)]
         for png in plots.get(name, []):
             out += ["", f"![{name}]({png})"]
@@ -398,6 +436,52 @@ def markdown(report: dict[str, Any], plots: dict[str, list[str]]) -> str:
 def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
 
+
+def _markdown(head: str, columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = [f"| {head} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
+    return "\n".join([*lines, *("| " + " | ".join(row) + " |" for row in rows)])
+
+
+_MAIN_COLUMNS = [f"{t} {m}" for m in ("SR", "score") for t in ("Thermal", "mmWave", "Acoustic", "Average")]
+_STAGE_COLUMNS = [f"{t} stage {s}" for t in ("Thermal", "mmWave", "Acoustic") for s in (1, 2)]
+# The paper's tables (real SO-101, pretrained SmolVLA/Pi0, 50K steps, 25 trials per task), beside ours.
+PAPER_TABLES = {
+    "table1_representation": (
+        "Table I",
+        _markdown(
+            "representation",
+            _MAIN_COLUMNS,
+            [
+                ["VLA-RGB", "28%", "8%", "40%", "25%", "0.62", "0.34", "0.70", "0.55"],
+                ["VLA-RAW", "52%", "68%", "48%", "56%", "0.74", "0.84", "0.62", "0.73"],
+                ["OmniVLA", "80%", "84%", "88%", "84%", "0.91", "0.88", "0.92", "0.90"],
+            ],
+        ),
+    ),
+    "table2_backbone": (
+        "Table II",
+        _markdown(
+            "backbone",
+            _MAIN_COLUMNS,
+            [
+                ["SmolVLA", "80%", "84%", "88%", "84%", "0.91", "0.88", "0.92", "0.90"],
+                ["Pi0", "68%", "60%", "64%", "64%", "0.84", "0.72", "0.82", "0.80"],
+            ],
+        ),
+    ),
+    "table3_adapt": (
+        "Table III, stage 1 / stage 2",
+        _markdown(
+            "method",
+            _STAGE_COLUMNS,
+            [
+                ["OmniVLA-Base", "100%", "24%", "56%", "40%", "76%", "16%"],
+                ["Pretrained VLA-RAW", "76%", "84%", "52%", "76%", "60%", "92%"],
+                ["Pretrained OmniVLA", "100%", "92%", "92%", "80%", "92%", "92%"],
+            ],
+        ),
+    ),
+}
 
 # Plots are drawn with OpenCV, as loss.png is (omnivla.training.plots): no plotting library needed.
 PALETTE = [

@@ -79,6 +79,7 @@ def _run(actor, sim, live, task: str, seed: int, max_steps: int, video) -> Trial
         if live.success:
             break
     result.right_object = live.right_object
+    result.manipulation = live.manipulation_done
     result.success = live.success and result.failure is None
     if not result.success and result.failure is None:
         result.failure = f"timeout after {result.steps} steps"

@@ -326,6 +326,15 @@ class LiveEpisode:
         return bool(self.manipulated) and self.objects[self.manipulated[0]].label == self.setup.target
 
     @property
+    def manipulation_done(self) -> bool:
+        """The task's manipulation done on the first candidate grasped, right or wrong: a policy that cannot
+        tell the candidates apart (VLA-RGB) but has learned the motion scores here, not in ``success``."""
+        if not self.manipulated:
+            return False
+        i = self.manipulated[0]
+        return _goal_reached(self.task, self.setup, self.objects, self.rest_z, i, self.attached)
+
+    @property
     def success(self) -> bool:
         """Stage 2 (the task): exactly the target was manipulated and the task's goal reached."""
         return _success(
@@ -450,8 +459,15 @@ def _success(
     labels = {objects[i].label for i in manipulated}
     if labels != {setup.target}:
         return False
-    start = {i: (o.x, o.y) for i, o in enumerate(setup.objects)}
     (i,) = manipulated
+    return _goal_reached(task, setup, objects, rest_z, i, attached)
+
+
+def _goal_reached(
+    task: str, setup: _Setup, objects: list[SceneObject], rest_z: list[float], i: int, attached
+) -> bool:
+    """The task's manipulation done on candidate ``i``, whichever it is: in the bowl and released (thermal),
+    lid lifted (mmwave), cloth pulled off its place (acoustic)."""
     obj = objects[i]
     if task == "thermal":
         bowl = next(o for o in objects if o.name == "bowl")
@@ -460,5 +476,6 @@ def _success(
         )
     if task == "mmwave":
         return obj.z_top - rest_z[i] > 0.1
-    moved = np.hypot(obj.x - start[i][0], obj.y - start[i][1])
+    start = setup.objects[i]
+    moved = np.hypot(obj.x - start.x, obj.y - start.y)
     return bool(moved > obj.size[1] + _KINDS["phone"]["size"][1])

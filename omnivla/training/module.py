@@ -7,6 +7,21 @@ from typing import Any
 import lightning as L
 import torch
 
+STATE_KEY = "observation.state"
+
+
+def drop_state(batch: dict[str, Any], p: float) -> dict[str, Any]:
+    """Replace the normalised state of a random ``p`` of the samples by 0 (the dataset mean).
+
+    Behaviour cloning with proprioception learns to continue the motion the state already shows and to
+    ignore the cameras (the copycat problem); where the state is hidden, only the images tell where to go,
+    so the image path is trained on every frame, not only on the few where the state says nothing (the
+    episode's start). The policy still reads the state at inference.
+    """
+    state = batch[STATE_KEY]
+    keep = (torch.rand(state.shape[0], device=state.device) >= p).to(state.dtype)
+    return {**batch, STATE_KEY: state * keep.view(-1, *([1] * (state.dim() - 1)))}
+
 
 class OmniVLAModule(L.LightningModule):
     """Trains a lerobot policy with its own optimizer and scheduler presets (AdamW + cosine warmup).
@@ -15,15 +30,22 @@ class OmniVLAModule(L.LightningModule):
     checkpoint and the exported lerobot folder describe the same model.
     """
 
-    def __init__(self, policy, preprocessor, postprocessor, max_steps: int) -> None:
+    def __init__(
+        self, policy, preprocessor, postprocessor, max_steps: int, state_dropout: float = 0.0
+    ) -> None:
         super().__init__()
+        if not 0.0 <= state_dropout < 1.0:
+            raise ValueError(f"train.state_dropout must be in [0, 1), got {state_dropout}")
         self.policy = policy
         self.preprocessor = preprocessor
         self.postprocessor = postprocessor
         self.max_steps = max_steps
+        self.state_dropout = float(state_dropout)
 
     def _loss(self, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, Any]]:
         batch = self.preprocessor(batch)
+        if self.training and self.state_dropout > 0:
+            batch = drop_state(batch, self.state_dropout)
         loss, info = self.policy.forward(batch)
         return loss, info or {}
 

@@ -27,6 +27,15 @@ def resolve_source(data_cfg: DictConfig) -> DatasetSource:
     """The LeRobotDataset to train on: the embedded synthetic one or the MuJoCo demonstrations (both made on
     first use), or the user's."""
     if data_cfg.kind == "synthetic":
+        from omnivla.sim.tabletop import TASKS
+
+        unknown = [t for t in data_cfg.tasks if t not in TASKS]
+        if unknown:
+            raise ValueError(
+                f"data.tasks: the tabletop has no task {unknown} (its tasks: {', '.join(TASKS)}); data.tasks "
+                f"defaults to the configured sensors' names, so a sensor without a task of its own needs "
+                f"data.tasks=[...] set to the tasks to train on"
+            )
         spec = SyntheticSpec(
             tasks=tuple(data_cfg.tasks),
             sensors=tuple(data_cfg.sensors),
@@ -175,7 +184,13 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     if cfg.get("init_from"):
         init_weights(policy, cfg.init_from)
     preprocessor, postprocessor = backbone.make_processors(config, datamodule.meta.stats)
-    module = OmniVLAModule(policy, preprocessor, postprocessor, max_steps=cfg.train.max_steps)
+    module = OmniVLAModule(
+        policy,
+        preprocessor,
+        postprocessor,
+        max_steps=cfg.train.max_steps,
+        state_dropout=cfg.train.get("state_dropout", 0.0),
+    )
     return module, datamodule
 
 

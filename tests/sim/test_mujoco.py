@@ -91,20 +91,36 @@ def test_expert_succeeds_and_stages(sim, task) -> None:
     assert wins == 6
 
 
-def test_wrong_candidate_is_stage_one_failure(sim) -> None:
-    """Grasping a non-target can is neither the right object nor a success, even if it lands in the bin."""
-    live = sim.start("thermal", 2)
+@pytest.mark.parametrize("task", SENSOR_TASKS)
+def test_wrong_candidate_is_stage_one_failure_with_the_manipulation_done(sim, task) -> None:
+    """The expert's motion on a non-target candidate (a can into the bin, a lid opened, a cloth pulled) is
+    neither the right object nor a success, but its manipulation is done: what VLA-RGB can at best reach."""
+    live = sim.start(task, 2)
     try:
         wrong = next(o for o in live.layout.grippable if o.label != live.layout.target)
         live.layout.target, real = wrong.label, live.layout.target
         from omnivla.sim.mujoco.expert import plan
 
-        commands = plan(live.layout, live.ik, 30)  # the expert's plan for the wrong can
+        commands = plan(live.layout, live.ik, 30)  # the expert's plan for the wrong candidate
         live.layout.target = real
         for action in commands:
             live.command(action)
         assert live.manipulated and live.manipulated[0] is wrong
         assert not live.right_object and not live.success
+        assert live.manipulation_done
+    finally:
+        live.close()
+
+
+def test_grasping_without_finishing_is_no_manipulation(sim) -> None:
+    live = sim.start("thermal", 2)
+    try:
+        from omnivla.sim.mujoco.expert import plan
+
+        commands = plan(live.layout, live.ik, 30)
+        for action in commands[: len(commands) // 2]:  # grasped and lifted, not yet in the bin
+            live.command(action)
+        assert live.right_object and not live.manipulation_done and not live.success
     finally:
         live.close()
 

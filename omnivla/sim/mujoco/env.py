@@ -17,6 +17,7 @@ camera's segmentation render.
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 
 import numpy as np
@@ -360,7 +361,15 @@ class MujocoEpisode:
         """
         if {o.label for o in self.manipulated} != {self.layout.target}:
             return False
-        obj = self.manipulated[0]
+        return self._goal_reached(self.manipulated[0])
+
+    @property
+    def manipulation_done(self) -> bool:
+        """The task's manipulation done on the first candidate grasped, right or wrong (for a wrong cloth:
+        the place it covered uncovered), so a policy that only learned the motion is seen to have it."""
+        return bool(self.manipulated) and self._goal_reached(self.manipulated[0])
+
+    def _goal_reached(self, obj: SimObject) -> bool:
         b = self._bodies[obj.name]
         task = self.layout.task
         if task in ("thermal", "pick_place"):
@@ -374,6 +383,8 @@ class MujocoEpisode:
         if task == "mmwave":
             return self.lid_angle(obj) > 1.0
         phone = self.layout.by_name("phone")
+        if obj.label != self.layout.target:  # what a wrong cloth covered: a phone-sized patch at its start
+            phone = dataclasses.replace(phone, xyz=(obj.xyz[0], obj.xyz[1], phone.xyz[2]))
         return self.attached is None and covered_fraction(self.data.xpos[b][:2], obj.half, phone) <= 0.25
 
     def close(self) -> None:

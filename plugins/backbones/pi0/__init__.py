@@ -69,6 +69,8 @@ class Pi0Backbone(BackbonePlugin):
                 "tokenizer_name": str(write_tiny_tokenizer(folder, spec.vocab_size)),
                 "tiny_gemma": dict(self.tiny),
                 "image_resolution": (spec.image_size, spec.image_size),
+                # random weights: the paper freezes a *pretrained* encoder; a random one must learn
+                "freeze_vision_encoder": False,
             }
         # gemma_2b + gemma_300m from scratch
         tokenizer = resolve_pretrained(self.tokenizer or PALIGEMMA_TOKENIZER, "PaliGemma tokenizer")

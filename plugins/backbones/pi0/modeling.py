@@ -29,6 +29,7 @@ from transformers import CONFIG_MAPPING
 from transformers.utils import cached_file
 
 from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
+from omnivla.backbones.tiny_init import init_position_embedding
 from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, POLICY_TYPE, TinyPi0Spec
 
 
@@ -119,8 +120,9 @@ class OmniVLAPi0Model(SensorProjectorModel, PI0Pytorch):
         self.freeze_unused_parameters()
 
     def freeze_unused_parameters(self) -> None:
-        """Freeze what never receives a gradient: both lm_heads, the VLM's final norm and the parts of its
-        last layer after attention (the expert reads only that layer's keys/values).
+        """Freeze what never receives a gradient: both lm_heads, the VLM's final norm, the parts of its
+        last layer after attention (the expert reads only that layer's keys/values) and the vision tower's
+        pooling head (the patch tokens are the image tokens).
 
         Training is unchanged (they had no gradient); DDP without find_unused_parameters then works, and
         the trainable-parameter count is honest. SmolVLA's wrapper in lerobot does the same.
@@ -133,6 +135,10 @@ class OmniVLAPi0Model(SensorProjectorModel, PI0Pytorch):
                 param.requires_grad = False
         for param in self.paligemma_with_expert.gemma_expert.lm_head.parameters():
             param.requires_grad = False
+        vision = paligemma.model.vision_tower.vision_model
+        if getattr(vision, "head", None) is not None:  # SigLIP's pooling head: Pi0 reads the patch tokens
+            for param in vision.head.parameters():
+                param.requires_grad = False
 
     def _init_tiny(self, config: OmniVLAPi0Config, rtc_processor, spec: TinyPi0Spec) -> None:
         # Mirrors PI0Pytorch.__init__, with the tiny PaliGemma in place of the gemma_2b/300m variants.
@@ -194,6 +200,9 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
         self.config = config
         self.init_rtc_processor()
         self.model = OmniVLAPi0Model(config, rtc_processor=self.rtc_processor)
+        if config.tiny_gemma is not None:  # random weights: give the encoder a spatial code (tiny_init)
+            tower = self.model.paligemma_with_expert.paligemma.model.vision_tower
+            init_position_embedding(tower.vision_model.embeddings.position_embedding)
         if config.gradient_checkpointing:
             self.model.gradient_checkpointing_enable()
         self.model.to(config.device)

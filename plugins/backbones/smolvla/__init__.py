@@ -54,6 +54,8 @@ class SmolVLABackbone(BackbonePlugin):
                 "tiny_vlm": dict(self.tiny),
                 "resize_imgs_with_padding": (spec.image_size, spec.image_size),
                 "num_vlm_layers": spec.text_layers,
+                # random weights: the paper freezes a *pretrained* encoder; a random one must learn
+                "freeze_vision_encoder": False,
             }
         # a real SmolVLM, new action expert
         vlm = resolve_pretrained(self.vlm_model_name or DEFAULT_VLM, "SmolVLM")

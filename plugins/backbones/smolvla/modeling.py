@@ -18,6 +18,7 @@ from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatc
 
 from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
+from omnivla.backbones.tiny_init import init_position_embedding
 from omnivla_plugins.backbones.smolvla import POLICY_TYPE
 
 
@@ -105,6 +106,9 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
         self.config = config
         self.init_rtc_processor()
         self.model = OmniVLAFlowMatching(config, rtc_processor=self.rtc_processor)
+        if config.tiny_vlm is not None:  # random weights: give the encoder a spatial code (tiny_init)
+            vision = self.model.vlm_with_expert.get_vlm_model().vision_model
+            init_position_embedding(vision.embeddings.position_embedding)
         self.reset()
 
     def prepare_images(self, batch):

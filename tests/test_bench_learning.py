@@ -1,0 +1,61 @@
+"""bench/learning.py as documented: trains and evaluates each representation, prints one JSON line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from tests.conftest import ROOT, TINY_DATA
+
+
+def test_learning_bench_trains_evaluates_and_reports_each_representation(tmp_path):
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
+    command = [
+        sys.executable,
+        str(ROOT / "bench" / "learning.py"),
+        "--task=thermal",
+        "--episodes=2",
+        "--steps=2",
+        "--trials=2",
+        "--representations",
+        "rgb",
+        "masked",
+        f"--data-dir={tmp_path / 'data'}",
+        f"--out={tmp_path / 'runs'}",
+        "--",
+        "preset=smoke",
+        *TINY_DATA[1:],  # the episode length; the bench sets the number of episodes
+        "data.sensors=[thermal]",
+        "train.batch_size=2",
+        "eval.max_steps=3",
+    ]
+    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary["task"] == "thermal" and summary["status"] == {"rgb": "ok", "masked": "ok"}
+    for rep in ("rgb", "masked"):
+        assert 0.0 <= summary["success"][rep] <= 1.0 and 0.0 <= summary["manipulation"][rep] <= 1.0
+        assert set(summary["first_chunk_cm"][rep]) == {"train", "heldout"}
+        metrics = json.loads((tmp_path / "runs" / rep / "metrics.json").read_text())
+        assert metrics["eval/thermal/success_rate"] == summary["success"][rep]
+    assert "rgb: success" in done.stdout and "masked: success" in done.stdout and summary["seconds"] > 0
+
+
+def test_a_failing_job_is_reported_as_failed_not_dropped(tmp_path):
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
+    command = [
+        sys.executable,
+        str(ROOT / "bench" / "learning.py"),
+        "--representations",
+        "masked",
+        f"--out={tmp_path / 'runs'}",
+        "--",
+        "backbone=no_such_backbone",
+    ]
+    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary["status"] == {"masked": "failed"} and summary["success"] == {"masked": None}
+    assert "FAILED" in done.stdout
