@@ -6,34 +6,40 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 from tests.conftest import ROOT, TINY_DATA
 
 
-def test_learning_bench_trains_evaluates_and_reports_each_representation(tmp_path):
+def run_bench(args: list[str], cwd: Path) -> tuple[subprocess.CompletedProcess, dict]:
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
-    command = [
-        sys.executable,
-        str(ROOT / "bench" / "learning.py"),
-        "--task=thermal",
-        "--episodes=2",
-        "--steps=2",
-        "--trials=2",
-        "--representations",
-        "rgb",
-        "masked",
-        f"--data-dir={tmp_path / 'data'}",
-        f"--out={tmp_path / 'runs'}",
-        "--",
-        "preset=smoke",
-        *TINY_DATA[1:],  # the episode length; the bench sets the number of episodes
-        "data.sensors=[thermal]",
-        "train.batch_size=2",
-        "eval.max_steps=3",
-    ]
-    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    command = [sys.executable, str(ROOT / "bench" / "learning.py"), *args]
+    done = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    return done, json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_learning_bench_trains_evaluates_and_reports_each_representation(tmp_path):
+    done, summary = run_bench(
+        [
+            "--task=thermal",
+            "--episodes=2",
+            "--steps=2",
+            "--trials=2",
+            "--representations",
+            "rgb",
+            "masked",
+            f"--data-dir={tmp_path / 'data'}",
+            f"--out={tmp_path / 'runs'}",
+            "--",
+            "preset=smoke",
+            *TINY_DATA[1:],  # the episode length; the bench sets the number of episodes
+            "data.sensors=[thermal]",
+            "train.batch_size=2",
+            "eval.max_steps=3",
+        ],
+        tmp_path,
+    )
     assert summary["task"] == "thermal" and summary["status"] == {"rgb": "ok", "masked": "ok"}
     for rep in ("rgb", "masked"):
         assert 0.0 <= summary["success"][rep] <= 1.0 and 0.0 <= summary["manipulation"][rep] <= 1.0
@@ -44,18 +50,7 @@ def test_learning_bench_trains_evaluates_and_reports_each_representation(tmp_pat
 
 
 def test_a_failing_job_is_reported_as_failed_not_dropped(tmp_path):
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
-    command = [
-        sys.executable,
-        str(ROOT / "bench" / "learning.py"),
-        "--representations",
-        "masked",
-        f"--out={tmp_path / 'runs'}",
-        "--",
-        "backbone=no_such_backbone",
-    ]
-    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    args = ["--representations", "masked", f"--out={tmp_path / 'runs'}", "--", "backbone=no_such_backbone"]
+    done, summary = run_bench(args, tmp_path)
     assert summary["status"] == {"masked": "failed"} and summary["success"] == {"masked": None}
     assert "FAILED" in done.stdout

@@ -4,7 +4,7 @@ dir: data
 # the run's sensors name its tasks (sensor=thermal trains on the thermal task; sensor=all on all three)
 tasks: ${oc.dict.keys:sensor}
 sensors: [thermal, mmwave, acoustic]
-episodes_per_task: 4
+episodes_per_task: 100   # the paper's number of demonstrations per task
 episode_length: 30
 image_size: [64, 64]
 fps: 10
