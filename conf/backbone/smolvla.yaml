@@ -15,7 +15,7 @@ tiny:
 assets_dir: ${data.dir}/models
 # Any SmolVLAConfig field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, optimizer_lr.
 # A tiny random vision encoder trains (frozen random features cannot be taught where an object is); a
-# pretrained one is frozen as in the paper. backbone.policy.freeze_vision_encoder=true|false decides either way.
+# pretrained one is frozen as in the paper. +backbone.policy.freeze_vision_encoder=true|false decides either way.
 policy:
   chunk_size: 10
   n_action_steps: 5   # re-plan every 5 steps (half a chunk): closed-loop corrections
