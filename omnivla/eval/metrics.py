@@ -71,7 +71,7 @@ def markdown_table(summary: dict[str, dict[str, float]]) -> str:
     for task, m in summary.items():
         lines.append(
             f"| {task} | {m['trials']} | {m['success_rate']:.0%} | {m['task_score']:.2f} | "
-            f"{m['stage1_rate']:.0%} | {m['stage2_rate']:.0%} | {m.get('manipulation_rate', 0.0):.0%} | "
+            f"{m['stage1_rate']:.0%} | {m['stage2_rate']:.0%} | {m['manipulation_rate']:.0%} | "
             f"{m['mean_steps']:.1f} |"
         )
     return "\n".join(lines)

@@ -276,10 +276,10 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
             cells[task] = {m: _mean([f[m] for f in found]) for m in METRIC_KEYS if all(m in f for f in found)}
             cells[task] |= {"trials": sum(int(f.get("trials", 0)) for f in found), "runs": len(found)}
         failed = {t: status for t, status in unfinished.get(values, {}).items() if t not in cells}
-        average = {
+        average = {  # none for a row with a failed cell: it would average the other tasks only
             m: _mean([c[m] for c in cells.values()])
             for m in METRIC_KEYS
-            if cells and all(m in c for c in cells.values())
+            if cells and not failed and all(m in c for c in cells.values())
         }
         out_rows.append(
             {
@@ -287,7 +287,7 @@ def experiment_table(runs: Sequence[Run]) -> dict[str, Any]:
                 "params": row["params"],
                 "cells": cells,
                 "failed": failed,
-                "average": average if not failed else {},
+                "average": average,
                 "run_dirs": [str(r.path) for r in row["runs"]],
             }
         )
@@ -365,6 +365,11 @@ def main_table(table: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _header(head: str, columns: Sequence[str]) -> list[str]:
+    """A markdown table's heading and separator: a label column, then right-aligned value columns."""
+    return [f"| {head} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
+
+
 STAGE_COLUMNS = {"stage1_rate": "stage 1", "stage2_rate": "stage 2", "manipulation_rate": "manipulation"}
 
 
@@ -375,7 +380,7 @@ def stage_table(table: dict[str, Any]) -> str:
     tasks = table["tasks"]
     head = " / ".join(table["row_keys"]) or "runs"
     columns = [f"{_task_name(t)} {name}" for t in tasks for name in STAGE_COLUMNS.values()]
-    lines = [f"| {head} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
+    lines = _header(head, columns)
     for row in table["rows"]:
         values = []
         for task in tasks:
@@ -438,8 +443,7 @@ def _safe(name: str) -> str:
 
 
 def _markdown(head: str, columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = [f"| {head} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
-    return "\n".join([*lines, *("| " + " | ".join(row) + " |" for row in rows)])
+    return "\n".join([*_header(head, columns), *("| " + " | ".join(row) + " |" for row in rows)])
 
 
 _MAIN_COLUMNS = [f"{t} {m}" for m in ("SR", "score") for t in ("Thermal", "mmWave", "Acoustic", "Average")]
