@@ -66,14 +66,14 @@ def main(argv: Sequence[str] | None = None) -> list[Path]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from omnivla.data.precompute import compose_train_config
-    from omnivla.training.train import resolve_source
+    from omnivla.data.sources import resolve_source
 
     cfg = compose_train_config(overrides)
     pipeline = SensorPipeline.from_config(
         cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
     )
     pipeline.segmenter.preflight()
-    source = resolve_source(cfg.data)
+    source = resolve_source(cfg.data, cfg.sensor)
     dataset = LeRobotDataset(source.repo_id, root=source.root, revision=source.revision)
     paths = []
     for name, sheet in sheets(dataset, pipeline, pick_frames(len(dataset), args.frames)).items():

@@ -253,3 +253,75 @@ def test_every_trainable_parameter_gets_a_gradient(backbone, assets):
     no_grad = [n for n, p in policy.named_parameters() if p.requires_grad and p.grad is None]
     assert no_grad == []
     assert all(p.grad is None for p in policy.parameters() if not p.requires_grad)
+
+
+@pytest.mark.parametrize("spelling", ["~/w/base", "$WEIGHTS/base", "${WEIGHTS}/base"])
+def test_pretrained_folder_given_with_home_or_an_environment_variable_loads(
+    spelling, assets, tmp_path, monkeypatch
+):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setenv("WEIGHTS", str(tmp_path / "w"))
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    _save_rgb_checkpoint("smolvla", assets, tmp_path / "w" / "base")
+    config, _ = _from_pretrained("smolvla", spelling, [THERMAL], assets)
+    assert config.chunk_size == 7  # read from the folder, not a hub lookup of the literal string
+
+
+def test_pi0_checkpoint_whose_tokenizer_is_missing_fails_in_preflight(assets, tmp_path, monkeypatch):
+    """The tokenizer loads only after the (3B) model is built: preflight must find a missing one first."""
+    import json
+
+    from omnivla.backbones.base import PretrainedUnavailableError
+
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    _save_rgb_checkpoint("pi0", assets, tmp_path / "base")
+    config_file = tmp_path / "base" / "config.json"
+    config = json.loads(config_file.read_text())
+    config["tokenizer_name"] = str(tmp_path / "no_tokenizer_here")
+    config_file.write_text(json.dumps(config))
+    params = {"plugin": "pi0", "pretrained": str(tmp_path / "base"), "assets_dir": str(assets)}
+    plugin = build_plugin(BACKBONES, params, "backbone")
+    with pytest.raises(PretrainedUnavailableError, match="tokenizer.*no_tokenizer_here"):
+        plugin.preflight()
+    plugin = build_plugin(BACKBONES, params | {"tokenizer": config["tokenizer_name"]}, "backbone")
+    with pytest.raises(PretrainedUnavailableError, match="backbone.tokenizer"):
+        plugin.preflight()
+
+
+def test_masked_flow_loss_ignores_padded_steps_and_counts_real_ones():
+    """The loss mask itself, on per-step losses (no replacement of padded targets in between)."""
+    from omnivla_plugins.backbones.pi0.modeling import masked_flow_loss
+
+    torch.manual_seed(0)
+    losses = torch.rand(3, 5, 2)
+    pad = torch.tensor([[0, 0, 0, 1, 1], [0, 0, 0, 0, 0], [0, 1, 1, 1, 1]], dtype=torch.bool)
+    changed = losses.clone()
+    changed[pad] += 100.0  # any value at a padded step
+    for reduction in ("mean", "none"):
+        torch.testing.assert_close(
+            masked_flow_loss(losses, pad, reduction)[0], masked_flow_loss(changed, pad, reduction)[0]
+        )
+    # by hand: sample means over their own real steps; the batch mean over all real elements
+    want_per_sample = torch.stack([losses[0, :3].mean(), losses[1].mean(), losses[2, :1].mean()])
+    torch.testing.assert_close(masked_flow_loss(losses, pad, "none")[0], want_per_sample)
+    want_mean = (losses[0, :3].sum() + losses[1].sum() + losses[2, :1].sum()) / ((3 + 5 + 1) * 2)
+    loss, info = masked_flow_loss(losses, pad)
+    torch.testing.assert_close(loss, want_mean)
+    assert info["loss"] == pytest.approx(want_mean.item())
+    torch.testing.assert_close(masked_flow_loss(changed, torch.zeros_like(pad))[0], changed.mean())
+    all_pad = torch.ones(1, 5, dtype=torch.bool)
+    assert masked_flow_loss(losses[:1], all_pad, "none")[0].item() == 0.0  # no real step: no NaN
+
+
+def test_smolvla_report_says_which_llm_weights_lerobot_keeps_frozen(assets):
+    from omnivla.backbones.base import format_parameter_report
+
+    _, policy, _, _ = make_tiny("smolvla", [THERMAL], assets, train_expert_only=False)
+    vlm = policy.model.vlm_with_expert.vlm
+    frozen = [n for n, p in vlm.named_parameters() if "text_model" in n and not p.requires_grad]
+    assert frozen  # lerobot's SmolVLA freezes the last text layer, its norm and lm_head
+    text = format_parameter_report(parameter_report(policy), policy.parameter_notes)
+    count = sum(p.numel() for n, p in vlm.named_parameters() if n in frozen)
+    assert f"note: language model: {count:,} parameters stay frozen" in text
+    _, expert_only, _, _ = make_tiny("smolvla", [THERMAL], assets, train_expert_only=True)
+    assert expert_only.parameter_notes == []

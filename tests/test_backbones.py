@@ -184,3 +184,12 @@ def test_tiny_encoders_start_from_the_sincos_code_and_a_checkpoint_keeps_its_own
     state = loaded.state_dict()
     key = next(k for k in state if k.endswith("embeddings.position_embedding.weight"))
     torch.testing.assert_close(state[key], expected + 0.25, rtol=0, atol=0)
+
+
+def test_compile_model_compiles_the_tiny_pi0_as_lerobot_compiles_the_full_one(assets):
+    _, policy, _, _ = make_tiny("pi0", SENSORS, assets, compile_model=True)
+    for name in ("forward", "sample_actions"):
+        method = getattr(policy.model, name)
+        assert hasattr(method, "_torchdynamo_orig_callable"), name  # torch.compile's wrapper
+    _, plain, _, _ = make_tiny("pi0", SENSORS, assets)
+    assert not hasattr(plain.model.forward, "_torchdynamo_orig_callable")

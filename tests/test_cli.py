@@ -9,8 +9,9 @@ import sys
 from pathlib import Path
 
 import cv2
+import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, compose_config
 
 
 def run_train(args: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
@@ -87,6 +88,58 @@ def test_ddp_on_two_cpu_processes(tiny_overrides, tmp_path):
     assert out.returncode == 0, out.stderr[-4000:]
     assert json.loads((tmp_path / "ddp" / "metrics.json").read_text())["global_step"] == 2
     assert "distributed_backend=gloo" in out.stderr + out.stdout
+
+
+def test_ddp_ranks_train_on_different_data_and_end_with_identical_weights(tiny_overrides, tmp_path):
+    import torch
+
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONPATH": str(ROOT)}
+    args = [*tiny_overrides, "train.max_steps=3", "train.batch_size=2"]
+    out = subprocess.run(
+        [sys.executable, "-m", "tests.helpers.ddp_probe", str(tmp_path), *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr[-4000:]
+    seen = [set(json.loads((tmp_path / f"rank{r}.json").read_text())) for r in (0, 1)]
+    assert seen[0] and seen[1] and not seen[0] & seen[1]  # each rank its own shard of the data
+    start = compose_config(tiny_overrides, tmp_path / "fresh")
+    first, second = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
+    from omnivla.training.train import build
+
+    initial = build(start)[0].policy.state_dict()
+    moved = [k for k in first if not torch.equal(first[k], initial[k])]
+    assert moved  # it trained
+    for key, value in first.items():
+        torch.testing.assert_close(second[key], value, rtol=0, atol=0, msg=key)  # gradients all-reduced
+
+
+def test_only_rank_zero_writes_the_run_files(tiny_overrides, tmp_path, monkeypatch):
+    from lightning.pytorch.utilities.rank_zero import rank_zero_only
+
+    from omnivla.training import entry
+    from omnivla.training import train as train_module
+
+    cfg = compose_config([*tiny_overrides, f"hydra.run.dir={tmp_path}"], tmp_path)
+    monkeypatch.setattr(rank_zero_only, "rank", 1)
+    monkeypatch.setattr(train_module, "train", lambda cfg, out: {"global_step": 1})
+    entry.run(cfg)
+    assert not (tmp_path / "metrics.json").exists()
+
+    def fail(cfg, out):
+        raise RuntimeError("rank 1 broke")
+
+    monkeypatch.setattr(train_module, "train", fail)
+    with pytest.raises(RuntimeError):
+        entry.run(cfg)
+    assert not (tmp_path / "FAILED.txt").exists()
+    monkeypatch.setattr(rank_zero_only, "rank", 0)
+    with pytest.raises(RuntimeError):
+        entry.run(cfg)
+    assert "rank 1 broke" in (tmp_path / "FAILED.txt").read_text()
 
 
 def test_paper_preset_without_hub_fails_fast_and_says_what_to_do(tiny_overrides, tmp_path):

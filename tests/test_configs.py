@@ -82,3 +82,37 @@ def test_fsdp_trainer_wraps_each_transformer_block(tmp_path):
     SiglipEncoderLayer = type("SiglipEncoderLayer", (nn.Module,), {})  # noqa: N806
     assert is_transformer_block(GemmaDecoderLayer()) and is_transformer_block(SiglipEncoderLayer())
     assert not is_transformer_block(nn.Linear(2, 2))
+
+
+# The overrides README and docs/ARCHITECTURE.md document, exactly as written (no +).
+DOCUMENTED_POLICY_OVERRIDES = {
+    "smolvla": {
+        "freeze_vision_encoder": ("false", False),
+        "train_expert_only": ("true", True),
+        "compile_model": ("true", True),
+    },
+    "pi0": {
+        "freeze_vision_encoder": ("false", False),
+        "mask_padded_actions": ("false", False),
+        "gradient_checkpointing": ("true", True),
+        "compile_model": ("true", True),
+    },
+}
+
+
+@pytest.mark.parametrize("preset", ["tiny", "paper"])
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_documented_policy_overrides_work_as_written(backbone, preset, tmp_path):
+    for field, (text, value) in DOCUMENTED_POLICY_OVERRIDES[backbone].items():
+        cfg = compose_config([f"preset={preset}", f"backbone={backbone}", f"backbone.policy.{field}={text}"])
+        plugin = build_plugin(BACKBONES, cfg.backbone, "backbone")
+        assert plugin.policy_overrides == {field: value}
+
+
+def test_tiny_schedule_applies_to_the_tiny_backbone_and_a_user_override_wins(tmp_path):
+    cfg = compose_config(["backbone.policy.chunk_size=6", f"backbone.assets_dir={tmp_path}"])
+    plugin = build_plugin(BACKBONES, cfg.backbone, "backbone")
+    config = plugin.make_config({}, {}, [], {}, "cpu")
+    assert config.chunk_size == 6  # the user's value over the tiny schedule's 10
+    assert config.n_action_steps == cfg.backbone.tiny_policy.n_action_steps
+    assert config.optimizer_lr == cfg.backbone.tiny_policy.optimizer_lr

@@ -113,12 +113,13 @@ def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dat
     source = LeRobotDataset(repo_id, root=root, episodes=[0, 1])
     unused = pipe.unused_keys(source.meta.features)
     kept = [c for c in source.hf_dataset.column_names if c not in unused]
-    full, fast = ChunkedFrames(source, CHUNK), ChunkedFrames(source, CHUNK, columns=kept)
+    full, fast = ChunkedFrames(source, CHUNK), ChunkedFrames(source, CHUNK, columns=kept, memory_mb=64)
+    assert fast.in_memory
     read = set(fast[0])
     assert ("observation.sensors.thermal" in read) == (mode != "rgb")
-    # the segmenter sees the sample's streams (the oracle its label maps); without it they are not read
+    # the oracle reads its label maps; no segmenter reads another sensor's raw stream
     assert ("observation.object_labels" in read) == (mode == "masked")
-    assert ("observation.sensors.mmwave" in read) == (mode == "masked")
+    assert "observation.sensors.mmwave" not in read
     for i in (0, 11, 12, 23):
         want, got = pipe.transform_sample(full[i]), pipe.transform_sample(fast[i])
         assert list(got) == list(want)
@@ -127,6 +128,41 @@ def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dat
                 torch.testing.assert_close(got[key], value, rtol=0, atol=0, msg=key)
             else:
                 assert got[key] == value, key
+
+
+def test_a_segmenter_that_does_not_name_its_keys_gets_every_stream(dataset):
+    from omnivla.perception.pipeline import SensorPipeline
+    from omnivla.perception.segmenter import Segmenter
+
+    class ReadsAnything(Segmenter):
+        registry_name = "custom"
+
+        def segment(self, rgb, phrases, observation=None):
+            return np.asarray(observation["observation.sensors.mmwave"]).sum() > 0
+
+    pipe = SensorPipeline.from_config(
+        {"thermal": {"plugin": "thermal"}},
+        {"mode": "masked"},
+        {"plugin": "oracle"},
+        {"plugin": "static"},
+        rgb_key="observation.images.top",
+    )
+    pipe.segmenter = ReadsAnything()
+    repo_id, root = dataset
+    features = LeRobotDataset(repo_id, root=root, episodes=[0]).meta.features
+    assert "observation.sensors.mmwave" not in pipe.unused_keys(features)
+
+
+def test_in_memory_frames_fall_back_to_arrow_when_they_do_not_fit(dataset):
+    repo_id, root = dataset
+    source = LeRobotDataset(repo_id, root=root, episodes=[0])
+    small = ChunkedFrames(source, CHUNK, memory_mb=0.001)
+    assert not small.in_memory
+    big = ChunkedFrames(source, CHUNK, memory_mb=64)
+    assert big.in_memory
+    for key, value in small[3].items():
+        if isinstance(value, torch.Tensor):
+            torch.testing.assert_close(big[3][key], value, rtol=0, atol=0, msg=key)
 
 
 def test_frame_reader_reads_frames_by_episode_and_by_index(dataset):

@@ -119,7 +119,9 @@ def test_bad_rgb_is_named_and_other_frame_sizes_work(trained):
     with pytest.raises(KeyError, match="observation.state"):
         policy.predict_action_chunk({k: v for k, v in obs.items() if k != "observation.state"})
     big = dict(obs)  # a 96 x 128 camera: sensor images follow the frame, the backbone pads and resizes
-    big["observation.images.top"] = cv2.resize(obs["observation.images.top"], (128, 96), cv2.INTER_NEAREST)
+    big["observation.images.top"] = cv2.resize(
+        obs["observation.images.top"], (128, 96), interpolation=cv2.INTER_NEAREST
+    )
     big["observation.object_labels"] = cv2.resize(
         obs["observation.object_labels"], (128, 96), interpolation=cv2.INTER_NEAREST
     )

@@ -40,14 +40,34 @@ def test_every_combination_takes_a_training_step(sensor, representation, backbon
     assert set(module.policy.model.sensor_projectors) == {k.rsplit(".", 1)[-1] for k in sensor_keys}
     for key in sensor_keys:
         assert torch.isfinite(batch[key]).all() and batch[key].shape[1:] == (3, 64, 64)
-    if representation == "masked":  # outside the object masks the sensor-masked image is the RGB image
-        background = batch["observation.images.top"]
-        outside = ~(batch[sensor_keys[0]] != background).any(dim=1)
-        assert outside.float().mean() > 0.5
     assert not any(k.startswith("observation.sensors.") for k in batch)
     loss = module.training_step(batch, 0)
     loss.backward()
     assert torch.isfinite(loss)
+
+
+@pytest.mark.parametrize("sensor", ["thermal", "mmwave", "acoustic"])
+def test_training_samples_are_eq3_inside_the_object_masks_and_rgb_outside(sensor, tiny_overrides, tmp_path):
+    """Eq. 3 with alpha = 1, checked against the data's own object masks and the sensor's own image chain."""
+    cfg = compose_config([*tiny_overrides, f"sensor={sensor}", "representation=masked"], tmp_path)
+    _, datamodule = build(cfg)
+    datamodule.setup("fit")
+    plugin = datamodule.pipeline.sensors[sensor]
+    checked = 0
+    for index in range(0, len(datamodule.train_set), 5):
+        raw = datamodule.train_set.dataset[index]
+        item = datamodule.train_set[index]
+        inside = raw["observation.object_labels"].numpy() > 0
+        if not inside.any():
+            continue
+        stream = raw[f"observation.sensors.{sensor}"].numpy()
+        sensor_image = plugin.image(plugin.from_storage(stream), inside.shape)  # uint8 (H, W, 3)
+        masked = (item[f"observation.images.{sensor}"].permute(1, 2, 0).numpy() * 255).round()
+        rgb = (raw["observation.images.top"].permute(1, 2, 0).numpy() * 255).round()
+        np.testing.assert_array_equal(masked[inside], sensor_image[inside])
+        np.testing.assert_array_equal(masked[~inside], rgb[~inside])
+        checked += 1
+    assert checked >= 3
 
 
 def test_train_exports_a_policy_and_resumes_from_the_lightning_checkpoint(tiny_overrides, tmp_path):
@@ -113,6 +133,15 @@ def test_dataset_without_the_sensor_stream_is_named(tiny_overrides, tmp_path):
     cfg = compose_config(
         [*tiny_overrides, "+sensor.lidar.plugin=test_lidar", "data.tasks=[thermal]"], tmp_path
     )
+    # simulated data covers every configured sensor: the new plugin's stream is generated, no data edit
+    _, datamodule = build(cfg)
+    assert "observation.sensors.test_lidar" in datamodule.meta.features
+    # a user's dataset (data=lerobot) recorded without it names the missing stream
+    plain = compose_config(tiny_overrides, tmp_path)
+    source = build(plain)[1].source
+    common = [o for o in tiny_overrides if not o.startswith(("data.episode", "data.dir"))]
+    theirs = [*common, "data=lerobot", f"data.repo_id={source.repo_id}", f"data.root={source.root}"]
+    cfg = compose_config([*theirs, "+sensor.lidar.plugin=test_lidar"], tmp_path)
     with pytest.raises(MissingStreamError, match=r"synthetic_tabletop.*observation\.sensors\.test_lidar"):
         build(cfg)
 

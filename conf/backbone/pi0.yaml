@@ -8,10 +8,24 @@ strict_load: true
 tokenizer: null
 tiny: {}
 assets_dir: ${data.dir}/models
-# Any PI0Config field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, dtype.
-policy:
+# The tiny backbone's CPU-scale schedule (used with `tiny`, never with pretrained weights, whose chunking
+# and optimiser presets come from the checkpoint); backbone.policy below overrides it.
+tiny_policy:
   chunk_size: 10
   n_action_steps: 10
   num_inference_steps: 4
   scheduler_warmup_steps: 10
   optimizer_lr: 1.0e-3
+# PI0Config fields to set; null keeps the checkpoint's, the tiny schedule's or lerobot's value. Any other field
+# takes a +, e.g. +backbone.policy.optimizer_weight_decay=0.
+policy:
+  chunk_size: null
+  n_action_steps: null
+  num_inference_steps: null
+  optimizer_lr: null
+  freeze_vision_encoder: null
+  train_expert_only: null
+  mask_padded_actions: null
+  gradient_checkpointing: null
+  compile_model: null
+  dtype: null

@@ -13,12 +13,24 @@ tiny:
   vision_hidden: 64
   vision_layers: 2
 assets_dir: ${data.dir}/models
-# Any SmolVLAConfig field, e.g. chunk_size, freeze_vision_encoder, train_expert_only, optimizer_lr.
-# A tiny random vision encoder trains (frozen random features cannot be taught where an object is); a
-# pretrained one is frozen as in the paper. +backbone.policy.freeze_vision_encoder=true|false decides either way.
-policy:
+# The tiny backbone's CPU-scale schedule (used with `tiny`, never with pretrained weights, whose chunking
+# and optimiser presets come from the checkpoint); backbone.policy below overrides it.
+tiny_policy:
   chunk_size: 10
   n_action_steps: 5   # re-plan every 5 steps (half a chunk): closed-loop corrections
   num_steps: 4
   scheduler_warmup_steps: 10
   optimizer_lr: 1.0e-3
+# SmolVLAConfig fields to set; null keeps the checkpoint's, the tiny schedule's or lerobot's value. Any other
+# field takes a +, e.g. +backbone.policy.optimizer_weight_decay=0.
+# A tiny random vision encoder trains (frozen random features cannot be taught where an object is); a
+# pretrained one is frozen as in the paper. freeze_vision_encoder=true|false decides either way.
+policy:
+  chunk_size: null
+  n_action_steps: null
+  num_steps: null
+  optimizer_lr: null
+  freeze_vision_encoder: null
+  train_expert_only: null
+  train_state_proj: null
+  compile_model: null

@@ -13,4 +13,4 @@ fps: 10
 seed: 0
 rgb_key: observation.images.top
 val_fraction: 0.2
-sensor_params: {}
+sensor_params: {}                    # rig settings on top of the configured sensors' (as data=synthetic)

@@ -11,6 +11,7 @@ fps: 10
 seed: 0
 rgb_key: observation.images.top
 val_fraction: 0.2
-# The data is simulated with each sensor plugin's default rig; override rig parameters here, e.g.
-# sensor_params: {thermal: {noise_c: 0.2}}. The sensor/ group configures preprocessing, not simulation.
+# The data is simulated for `sensors` and every configured sensor, with the configured rigs (board, camera
+# model, array geometry: the sensor group's keys, less colormap and calibration) and these on top, e.g.
+# sensor_params: {thermal: {noise_c: 0.2}}. The dataset is keyed by the rigs and the simulation code.
 sensor_params: {}

@@ -5,12 +5,13 @@ defaults:
 backbone:
   pretrained: ${backbone.hub_id}
   tiny: null
-  policy: null
 train:
   state_dropout: 0.0
   max_steps: 50000
   batch_size: 32
   num_workers: 8
+  # the loader workers decode frames from Arrow (a paper-scale dataset need not fit in memory)
+  memory_mb: 0
   log_every_n_steps: 50
   checkpoint_every_n_steps: 5000
   val_check_interval: 5000

@@ -11,6 +11,8 @@ train:
   max_steps: 300
   batch_size: 8
   num_workers: 0
+  # decode the columns read into memory once when they fit (frames.ChunkedFrames); 0 reads from Arrow
+  memory_mb: 4096
   log_every_n_steps: 5
   checkpoint_every_n_steps: 30
   val_check_interval: 30

@@ -8,6 +8,8 @@ train:
   max_steps: 3000
   batch_size: 32
   num_workers: 0
+  # decode the columns read into memory once when they fit (frames.ChunkedFrames); 0 reads from Arrow
+  memory_mb: 4096
   log_every_n_steps: 20
   checkpoint_every_n_steps: 500
   val_check_interval: 500

@@ -4,15 +4,17 @@
 acoustic:
   plugin: acoustic
   geometry: null      # respeaker6 | /path/array.yaml; or mic_positions: [[x, y], ...] in metres
-  n_mics: 6
-  radius_m: 0.0463
-  sample_rate: 16000
+  # a value set here wins over the array file's, which wins over the plugin's default; null: the array's,
+  # else the synthetic rig's (6 mics on a 46.3 mm circle, 16 kHz, 32 x 16 grid over +-40 deg)
+  n_mics: null
+  radius_m: null
+  sample_rate: null
   n_fft: 512
   f_min_hz: 500.0     # band of interest (a ringtone's band)
   f_max_hz: 4000.0
   phat: false         # SRP-PHAT whitening
-  n_az: 32
-  n_el: 16
+  n_az: null
+  n_el: null
   vmin: -4.0          # colormap range in dB (or dynamic_range_db + reference_db: a number or "peak")
   vmax: 6.0
   colormap: turbo

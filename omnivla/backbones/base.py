@@ -12,10 +12,13 @@ import dataclasses
 import logging
 import os
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from typing import Any
 
 import torch
 from torch import nn
+
+from omnivla.paths import optional_user_path, user_path
 
 log = logging.getLogger(__name__)
 
@@ -139,10 +142,11 @@ def parameter_report(policy: nn.Module) -> dict[str, dict[str, int]]:
     return {k: v for k, v in report.items() if v["total"] or k == "all"}
 
 
-def format_parameter_report(report: dict[str, dict[str, int]]) -> str:
+def format_parameter_report(report: dict[str, dict[str, int]], notes: Sequence[str] = ()) -> str:
+    """The report as a table, then ``notes`` (a policy's ``parameter_notes``: what the counts hide)."""
     lines = [f"{'part':<18}{'trainable':>14}{'total':>14}"]
     lines += [f"{name:<18}{c['trainable']:>14,}{c['total']:>14,}" for name, c in report.items()]
-    return "\n".join(lines)
+    return "\n".join([*lines, *(f"note: {n}" for n in notes)])
 
 
 class BackbonePlugin(ABC):
@@ -168,14 +172,18 @@ class BackbonePlugin(ABC):
         assets_dir: str = "data/models",
         policy: dict[str, Any] | None = None,
         strict_load: bool = True,
+        tiny_policy: dict[str, Any] | None = None,
     ) -> None:
-        self.pretrained = pretrained
+        self.pretrained = optional_user_path(pretrained, "backbone.pretrained")
         #: a pretrained checkpoint must fit tensor by tensor (False: load anyway, logging what did not fit)
         self.strict_load = bool(strict_load)
         self.hub_id = self.default_hub_id if hub_id is None else hub_id
         self.tiny = tiny
-        self.assets_dir = assets_dir
-        self.policy_overrides = dict(policy or {})
+        self.assets_dir = user_path(assets_dir, "backbone.assets_dir")
+        #: config fields set by the user (None: keep the checkpoint's, the tiny schedule's or lerobot's)
+        self.policy_overrides = {k: v for k, v in (policy or {}).items() if v is not None}
+        #: the tiny backbone's CPU-scale schedule, applied under ``tiny`` only (never to pretrained weights)
+        self.tiny_policy = dict(tiny_policy or {})
 
     def preflight(self) -> None:
         """Fail within seconds, with instructions, when pretrained weights cannot be reached.
@@ -204,6 +212,8 @@ class BackbonePlugin(ABC):
         """The lerobot ``PreTrainedConfig`` subclass instance for this backbone (``preflight()`` first)."""
         config_class = self.config_class()  # registers the policy type before a checkpoint's config loads
         fields = self.backbone_fields(list(sensor_image_keys))
+        if self.tiny is not None and not self.pretrained:
+            fields.update(self.tiny_policy)
         fields.update(self.policy_overrides)
         for name in self.tuple_fields:
             if name in fields:

@@ -28,13 +28,20 @@ class MissingStreamError(KeyError):
         return str(self.args[0])
 
 
+class StreamShapeError(ValueError):
+    """A dataset stream whose shape or dtype is not what the configured sensor reads."""
+
+
 @dataclass
 class DatasetSource:
-    """Where the LeRobotDataset lives: a repo id, optionally with a local root."""
+    """Where the LeRobotDataset lives: a repo id, optionally with a local root (and, for simulated data,
+    the rigs it was simulated with)."""
 
     repo_id: str
     root: Path | None = None
     revision: str | None = None
+    #: simulated data: each sensor's rig (:mod:`omnivla.sensors.rig`); evaluation simulates the same ones
+    rigs: dict[str, dict] | None = None
 
 
 class PipelineDataset(Dataset):
@@ -62,6 +69,17 @@ def check_streams(features: dict, pipeline: SensorPipeline, repo_id: str) -> Non
                 f"dataset '{repo_id}' has no stream '{key}' needed by the {who}; "
                 f"its streams are: {', '.join(sorted(features))}"
             )
+    if pipeline.mode == "rgb":  # the raw streams are not read
+        return
+    for name, key in pipeline.raw_keys.items():
+        want = pipeline.sensors[name].raw_spec()
+        shape, dtype = tuple(features[key].get("shape") or ()), features[key].get("dtype")
+        if shape != tuple(want.shape) or dtype != want.dtype:
+            raise StreamShapeError(
+                f"dataset '{repo_id}' stream '{key}' is {dtype} {shape}, but sensor '{name}' as configured "
+                f"reads {want.dtype} {tuple(want.shape)} (its raw_spec()): the data was recorded with "
+                f"another rig; configure the sensor that recorded it, or generate the data with this one"
+            )
 
 
 class OmniVLADataModule(L.LightningDataModule):
@@ -74,8 +92,10 @@ class OmniVLADataModule(L.LightningDataModule):
         num_workers: int = 0,
         val_fraction: float = 0.2,
         seed: int = 0,
+        memory_mb: float = 0,
     ) -> None:
         super().__init__()
+        self.memory_mb = memory_mb
         self.source = source
         self.pipeline = pipeline
         self.chunk_size = chunk_size
@@ -130,7 +150,9 @@ class OmniVLADataModule(L.LightningDataModule):
         # maps when no segmenter runs, other precomputed images) are left out once, not decoded per item
         unused = self.pipeline.unused_keys(dataset.meta.features)
         kept = [c for c in dataset.hf_dataset.column_names if c not in unused]
-        return PipelineDataset(ChunkedFrames(dataset, self.chunk_size, columns=kept), self.pipeline)
+        return PipelineDataset(
+            ChunkedFrames(dataset, self.chunk_size, columns=kept, memory_mb=self.memory_mb), self.pipeline
+        )
 
     def setup(self, stage: str | None = None) -> None:
         if self.train_set is not None:

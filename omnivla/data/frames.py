@@ -39,9 +39,15 @@ class ChunkedFrames(Dataset):
 
     ``columns``: the columns to read (default all), e.g. without those the sample transform never reads
     (:meth:`SensorPipeline.unused_keys`); ``index``, ``episode_index`` and ``task_index`` are always read.
+
+    ``memory_mb``: when the columns read fit in this many MiB, they are decoded once into NumPy arrays and
+    items are sliced from memory (~0.05 ms instead of ~3 ms per item through Arrow formatting, which on
+    a small CPU run is most of a training step); 0 always reads from Arrow. Items are the same either way.
     """
 
-    def __init__(self, dataset, chunk_size: int, columns: Sequence[str] | None = None) -> None:
+    def __init__(
+        self, dataset, chunk_size: int, columns: Sequence[str] | None = None, memory_mb: float = 0
+    ) -> None:
         if dataset.meta.video_keys:
             raise ValueError("ChunkedFrames reads image datasets; use LeRobotDataset for video features")
         self.meta = dataset.meta
@@ -57,12 +63,30 @@ class ChunkedFrames(Dataset):
         self._tasks = list(self.meta.tasks.index)  # task_index -> text, without a pandas lookup per item
         self._actions = torch.from_numpy(actions.astype(np.float32))
         self._bounds = {int(e): episode_range(self.meta, e) for e in np.unique(episode)}
+        self._columns = self._load_columns(memory_mb) if memory_mb > 0 and len(self.rows) else None
+
+    def _load_columns(self, memory_mb: float) -> dict[str, np.ndarray] | None:
+        """Every column read, as one array per column, if the estimate from the first row fits."""
+        first = self.rows[0]
+        row_bytes = sum(np.asarray(v).nbytes for v in first.values())
+        if row_bytes * len(self.rows) > memory_mb * 2**20:
+            return None
+        return {key: np.stack(list(self.rows[key])) for key in first}
+
+    def _row(self, idx: int) -> dict[str, Any]:
+        if self._columns is None:
+            return self.rows[idx]
+        return {key: column[idx] for key, column in self._columns.items()}
+
+    @property
+    def in_memory(self) -> bool:
+        return self._columns is not None
 
     def __len__(self) -> int:
         return len(self.rows)
 
     def __getitem__(self, idx: int) -> dict[str, Any]:
-        row = self.rows[int(idx)]
+        row = self._row(int(idx))
         abs_idx, ep_idx = int(row["index"]), int(row["episode_index"])
         start, end = self._bounds[ep_idx]
         wanted = abs_idx + self.deltas

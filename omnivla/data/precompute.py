@@ -382,13 +382,13 @@ def main(argv: Sequence[str] | None = None) -> PrecomputeResult:
     parser.add_argument("--episodes", type=str, default=None, help="comma-separated source episodes")
     args, overrides = parser.parse_known_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    from omnivla.training.train import resolve_source
+    from omnivla.data.sources import resolve_source
 
     cfg = compose_train_config(overrides)
     pipeline = SensorPipeline.from_config(
         cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
     )
-    source = resolve_source(cfg.data)
+    source = resolve_source(cfg.data, cfg.sensor)
     episodes = [int(e) for e in args.episodes.split(",")] if args.episodes else None
     result = precompute(
         source.repo_id, source.root, pipeline, args.out, not args.images, args.batch_size, episodes

@@ -15,11 +15,12 @@ import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 from tqdm.auto import tqdm
 
 from omnivla.perception.segmenter import OBJECT_LABELS_KEY
-from omnivla.registry import SENSORS
+from omnivla.sensors.rig import build_rig, code_version
 
 log = logging.getLogger(__name__)
 
@@ -38,15 +39,23 @@ class SyntheticSpec:
     image_size: tuple[int, int] = (64, 64)
     fps: int = 10
     seed: int = 0
+    #: each sensor's rig (``{plugin, **arguments}``, :func:`omnivla.sensors.rig.simulated_rigs`); a sensor
+    #: not named here is simulated with its plugin's defaults
     sensor_params: dict[str, dict] = field(default_factory=dict)
+
+    #: the simulator's modules, whose code version (with each sensor plugin's) keys the data
+    simulator_modules: ClassVar[tuple[str, ...]] = ("omnivla.sim.tabletop", "omnivla.sim.scene")
 
     def fingerprint(self) -> str:
         return spec_fingerprint(self)
 
 
 def spec_fingerprint(spec) -> str:
-    """Short hash of every field of a generation spec (a dataclass): the dataset folder's name tag."""
-    blob = json.dumps(asdict(spec), sort_keys=True, default=list)
+    """Short hash of every field of a generation spec (a dataclass) and of the version of the code that
+    simulates it (sensor plugins and simulator): the dataset folder's name tag."""
+    plugins = [str(spec.sensor_params.get(n, {}).get("plugin", n)) for n in spec.sensors]
+    code = code_version(plugins, spec.simulator_modules)
+    blob = json.dumps({**asdict(spec), "code": code}, sort_keys=True, default=list)
     return hashlib.sha1(blob.encode()).hexdigest()[:10]
 
 
@@ -78,8 +87,8 @@ def dataset_features(
 
 
 def build_sensors(spec) -> dict:
-    """The spec's sensors with its simulation parameters (``sensor_params``)."""
-    return {name: SENSORS.build(name, **spec.sensor_params.get(name, {})) for name in spec.sensors}
+    """The spec's sensors with their rigs (``sensor_params``)."""
+    return {name: build_rig(name, spec.sensor_params.get(name, {})) for name in spec.sensors}
 
 
 def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:

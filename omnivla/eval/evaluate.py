@@ -18,7 +18,8 @@ from tqdm.auto import tqdm
 
 from omnivla.eval.metrics import markdown_table, summarize
 from omnivla.eval.rollout import run_trial
-from omnivla.registry import SENSORS
+from omnivla.paths import user_path
+from omnivla.sensors.rig import build_rig, simulated_rigs
 from omnivla.sim.tabletop import TASKS, TabletopSim
 
 log = logging.getLogger(__name__)
@@ -53,10 +54,19 @@ def check_sensors(policy, tasks: list[str]) -> None:
             raise ValueError(f"task '{task}' needs the '{task}' sensor; the checkpoint's sensors are {have}")
 
 
+def simulated_sensors(policy) -> dict:
+    """The rigs the checkpoint's data was simulated with (``omnivla_pipeline["sim_rigs"]``), else its
+    configured sensors' rigs; every other task sensor at its plugin's defaults (the scene needs them all)."""
+    spec = policy.policy.config.omnivla_pipeline or {}
+    rigs = spec.get("sim_rigs") or simulated_rigs(spec.get("sensor"), list(TASKS))
+    rigs = {name: {"plugin": name} for name in TASKS} | dict(rigs)
+    return {name: build_rig(name, rig) for name, rig in rigs.items()}
+
+
 def make_sim(name: str, policy, max_steps: int, fps: int, shift: str | None):
     """The simulator at the policy's image size (and, for MuJoCo, with the cameras the policy reads)."""
     _, h, w = policy.policy.config.input_features[policy.pipeline.rgb_key].shape
-    sensors = {name: SENSORS.build(name) for name in TASKS}  # the simulated rig; the policy reads its own
+    sensors = simulated_sensors(policy)
     if name == "tabletop":
         return TabletopSim(sensors, image_size=(h, w), episode_length=max(max_steps, 2), fps=fps)
     from omnivla.sim.mujoco.env import CAMERAS, MujocoSim, camera_key
@@ -103,7 +113,7 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     tasks = task_list(cfg.task, sim_name)
     max_steps = int(cfg.max_steps or DEFAULT_STEPS[sim_name])
     policy = OmniVLAPolicy.from_pretrained(
-        cfg.checkpoint, device=cfg.get("device"), missing_sensor=cfg.missing_sensor
+        user_path(cfg.checkpoint, "checkpoint"), device=cfg.get("device"), missing_sensor=cfg.missing_sensor
     )
     check_sensors(policy, tasks)
     if cfg.get("prompt_refresh_s"):

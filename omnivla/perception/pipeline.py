@@ -98,6 +98,9 @@ class SensorPipeline:
             name: build_plugin(SENSORS, option, f"sensor.{name}")
             for name, option in (sensor_cfg or {}).items()
         }
+        if representation_cfg["mode"] != "rgb":  # sensor images are calibrated: a wrong calibration fails now
+            for sensor in sensors.values():
+                getattr(sensor, "check_calibration", lambda: None)()
         alpha = representation_cfg.get("alpha", 1.0)
         empty_mask = representation_cfg.get("empty_mask", "rgb")
         spec = {
@@ -223,8 +226,9 @@ class SensorPipeline:
 
         That is every raw stream, label map and precomputed image for ``rgb`` or when precomputed images
         are read (all but those read); for ``raw`` computed here, all but the sensors' raw streams; for
-        ``masked`` computed here, the precomputed images only (the segmenter gets the sample's other
-        streams as its observation, e.g. the oracle's label maps).
+        ``masked`` computed here, all but the sensors' raw streams and the keys the segmenter reads
+        (:meth:`Segmenter.observation_keys`, e.g. the oracle's label maps; all of them for a segmenter that
+        does not say).
         """
         dropped = {key for key in features if key.startswith(_SAMPLE_ONLY_PREFIXES)}
         if self.mode == "rgb":
@@ -233,7 +237,10 @@ class SensorPipeline:
             return dropped - {precomputed_key(name, self.mode) for name in self.sensors}
         if self.mode == "raw":  # no segmenter: the RGB frame and the sensors' raw streams only
             return dropped - set(self.raw_keys.values())
-        return {key for key in dropped if key.startswith(PRECOMPUTED_PREFIX)}
+        read = self.segmenter.observation_keys()
+        if read is None:  # the segmenter may read any stream of the sample
+            return {key for key in dropped if key.startswith(PRECOMPUTED_PREFIX)}
+        return dropped - set(self.raw_keys.values()) - set(read)
 
     def transform_sample(self, sample: dict[str, Any]) -> dict[str, Any]:
         """A LeRobotDataset sample (torch, images float CHW in [0, 1]) -> the same with sensor images.

@@ -43,6 +43,11 @@ class Segmenter(ABC):
         observations = observations or [None] * len(rgbs)
         return [self.segment(r, p, o) for r, p, o in zip(rgbs, phrases, observations, strict=True)]
 
+    def observation_keys(self) -> frozenset[str] | None:
+        """The dataset keys :meth:`segment` reads from ``observation`` (besides those the pipeline adds), so
+        a reader may leave the others out; ``None`` (the default) means any key may be read."""
+        return None
+
     def preflight(self) -> None:  # noqa: B027 (optional hook)
         """Check, fast, that the segmenter can run (models loadable); model segmenters override it."""
 

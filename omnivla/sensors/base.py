@@ -64,6 +64,11 @@ class SensorPlugin(ABC):
     registry_name: ClassVar[str]
     #: unit of the maps this sensor produces
     unit: ClassVar[Literal["dB", "degC"]]
+    #: constructor arguments that change only how frames are read and shown, never ``simulate()`` or the
+    #: stored raw frame: a simulated dataset's rig leaves them out (:mod:`omnivla.sensors.rig`)
+    view_only: ClassVar[frozenset[str]] = frozenset(
+        {"vmin", "vmax", "colormap", "nan_color", "calibration", "dynamic_range_db", "reference_db"}
+    )
 
     @property
     def raw_key(self) -> str:

@@ -7,11 +7,14 @@ frequency (``positions_unit: wavelength``, radar only); :func:`positions_m` conv
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+
+from omnivla.paths import user_path
 
 BOARDS_DIR = Path(__file__).with_name("boards")
 
@@ -23,7 +26,7 @@ def board_names() -> list[str]:
 def load_board(name_or_path: str | Path, kind: str) -> dict[str, Any]:
     """The board mapping; errors name the board and the field. ``kind`` is radar | microphones | thermal."""
     text = str(name_or_path)
-    path = Path(text).expanduser() if text.endswith((".yaml", ".yml")) else BOARDS_DIR / f"{text}.yaml"
+    path = Path(user_path(text, "board")) if text.endswith((".yaml", ".yml")) else BOARDS_DIR / f"{text}.yaml"
     if not path.is_file():
         raise ValueError(
             f"board: '{text}' is neither a shipped board ({', '.join(board_names())}) nor a YAML file"
@@ -34,6 +37,17 @@ def load_board(name_or_path: str | Path, kind: str) -> dict[str, Any]:
     if data.get("kind") != kind:
         raise ValueError(f"board '{path}': field 'kind' must be '{kind}', got {data.get('kind')!r}")
     return {k: v for k, v in data.items() if k != "kind"}
+
+
+def layered(
+    given: Mapping[str, Any], board: Mapping[str, Any], defaults: Mapping[str, Any]
+) -> dict[str, Any]:
+    """Each field of ``defaults``: the explicit argument (``given``, not None), else the board file's value,
+    else the plugin's default. Every sensor resolves its rig by this one rule."""
+    return {
+        key: given[key] if given.get(key) is not None else board.get(key, default)
+        for key, default in defaults.items()
+    }
 
 
 def positions_m(value: Any, unit: str, wavelength: float | None, field: str) -> np.ndarray:

@@ -53,6 +53,7 @@ import numpy as np
 import yaml
 
 from omnivla.config_utils import plain
+from omnivla.paths import user_path
 
 FIELDS = ("rotation_deg", "crop", "interpolation")
 _INTERPOLATION = {"linear": cv2.INTER_LINEAR, "nearest": cv2.INTER_NEAREST}
@@ -295,7 +296,7 @@ def load_calibration(path_or_dict: Any, sensor_name: str) -> Any:
             f"calibration for sensor '{sensor_name}' must be a dict or a YAML file path, "
             f"got {type(path_or_dict).__name__}"
         )
-    path = Path(path_or_dict).expanduser()
+    path = Path(user_path(path_or_dict, f"calibration for sensor '{sensor_name}'"))
     where = f"calibration file '{path}' (sensor '{sensor_name}')"
     if not path.is_file():
         raise CalibrationFileNotFoundError(f"{where}: file not found")

@@ -17,6 +17,7 @@ import logging
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 from omegaconf import OmegaConf
 from tqdm.auto import tqdm
@@ -37,7 +38,10 @@ class MujocoSpec:
     shift: str | None = None
     fps: int = 10
     seed: int = 0
+    #: each sensor's rig (``{plugin, **arguments}``); a sensor not named here has its plugin's defaults
     sensor_params: dict[str, dict] = field(default_factory=dict)
+
+    simulator_modules: ClassVar[tuple[str, ...]] = ("omnivla.sim.mujoco", "omnivla.sim.scene")
 
     def fingerprint(self) -> str:
         from omnivla.data.synthetic import spec_fingerprint

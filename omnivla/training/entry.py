@@ -98,7 +98,8 @@ def run(cfg: DictConfig) -> float | None:
     try:
         evaluation = eval_config(cfg, out_dir) if cfg.get("eval") is not None else None
         metrics = train(cfg, out_dir)
-        (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        if _is_global_zero():  # every rank returns the same metrics; one writes them
+            (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
         if evaluation is not None and _is_global_zero():
             from omnivla.eval.evaluate import evaluate
 
@@ -109,7 +110,8 @@ def run(cfg: DictConfig) -> float | None:
             (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
             _log_wandb_summary(scores)
     except BaseException as exc:
-        (out_dir / "FAILED.txt").write_text("".join(traceback.format_exception(exc)))
+        if _is_global_zero():  # ranks share the run folder
+            (out_dir / "FAILED.txt").write_text("".join(traceback.format_exception(exc)))
         log.error("job failed (%s: %s); traceback in %s", type(exc).__name__, exc, out_dir / "FAILED.txt")
         _finish_wandb(exit_code=1)
         raise

@@ -13,54 +13,15 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from omegaconf import DictConfig, OmegaConf
 
 from omnivla.backbones.base import format_parameter_report, parameter_report
-from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
-from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
+from omnivla.data.datamodule import OmniVLADataModule
+from omnivla.data.sources import resolve_source
+from omnivla.paths import optional_user_path, user_path
 from omnivla.perception.pipeline import SensorPipeline, build_plugin
 from omnivla.registry import BACKBONES
 from omnivla.training.callbacks import ExportPolicy, PlotMetrics, PreviewImages
 from omnivla.training.module import OmniVLAModule
 
 log = logging.getLogger(__name__)
-
-
-def resolve_source(data_cfg: DictConfig) -> DatasetSource:
-    """The LeRobotDataset to train on: the embedded synthetic one or the MuJoCo demonstrations (both made on
-    first use), or the user's."""
-    if data_cfg.kind == "synthetic":
-        from omnivla.sim.tabletop import TASKS
-
-        unknown = [t for t in data_cfg.tasks if t not in TASKS]
-        if unknown:
-            raise ValueError(
-                f"data.tasks: the tabletop has no task {unknown} (its tasks: {', '.join(TASKS)}); data.tasks "
-                f"defaults to the configured sensors' names, so a sensor without a task of its own needs "
-                f"data.tasks=[...] set to the tasks to train on"
-            )
-        spec = SyntheticSpec(
-            tasks=tuple(data_cfg.tasks),
-            sensors=tuple(data_cfg.sensors),
-            episodes_per_task=data_cfg.episodes_per_task,
-            episode_length=data_cfg.episode_length,
-            image_size=tuple(data_cfg.image_size),
-            fps=data_cfg.fps,
-            seed=data_cfg.seed,
-            sensor_params=OmegaConf.to_container(
-                data_cfg.get("sensor_params", OmegaConf.create()), resolve=True
-            ),
-        )
-        repo_id, root = ensure_synthetic_dataset(spec, data_cfg.dir)
-        return DatasetSource(repo_id=repo_id, root=root)
-    if data_cfg.kind == "mujoco":
-        from omnivla.sim.record import ensure_mujoco_dataset, spec_from_config
-
-        repo_id, root = ensure_mujoco_dataset(spec_from_config(data_cfg), data_cfg.dir)
-        return DatasetSource(repo_id=repo_id, root=root)
-    if data_cfg.kind == "lerobot":
-        if not data_cfg.get("repo_id"):
-            raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
-        root = Path(data_cfg.root).expanduser() if data_cfg.get("root") else None
-        return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))
-    raise ValueError(f"data.kind must be 'synthetic', 'mujoco' or 'lerobot', got '{data_cfg.kind}'")
 
 
 def policy_features(meta, pipeline: SensorPipeline) -> tuple[dict, dict]:
@@ -158,7 +119,7 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     pipeline = SensorPipeline.from_config(
         cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
     )
-    source = resolve_source(cfg.data)
+    source = resolve_source(cfg.data, cfg.sensor)
     datamodule = OmniVLADataModule(
         source,
         pipeline,
@@ -167,6 +128,7 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
         num_workers=cfg.train.num_workers,
         val_fraction=cfg.data.val_fraction,
         seed=cfg.seed,
+        memory_mb=cfg.train.get("memory_mb", 0),
     )
     inputs, outputs = policy_features(datamodule.meta, pipeline)
     pipeline_cfg = OmegaConf.to_container(
@@ -176,13 +138,15 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
         resolve=True,
     )
     pipeline_cfg["sensor"] = copy.deepcopy(pipeline.spec["sensor"])  # the resolved sensor config
+    if source.rigs is not None:  # simulated data: evaluation simulates the rigs it was recorded with
+        pipeline_cfg["sim_rigs"] = copy.deepcopy(source.rigs)
     config = backbone.make_config(
         inputs, outputs, pipeline.sensor_image_keys, pipeline_cfg, policy_device(cfg.trainer)
     )
     datamodule.chunk_size = config.chunk_size
     policy = backbone.build_policy(config)
     if cfg.get("init_from"):
-        init_weights(policy, cfg.init_from)
+        init_weights(policy, user_path(cfg.init_from, "init_from"))
     preprocessor, postprocessor = backbone.make_processors(config, datamodule.meta.stats)
     module = OmniVLAModule(
         policy,
@@ -201,7 +165,9 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     module, datamodule = build(cfg)
     log.info(
         "parameters (frozen = total - trainable):\n%s",
-        format_parameter_report(parameter_report(module.policy)),
+        format_parameter_report(
+            parameter_report(module.policy), getattr(module.policy, "parameter_notes", ())
+        ),
     )
     checkpoint = L.pytorch.callbacks.ModelCheckpoint(
         dirpath=out_dir / "checkpoints",
@@ -227,7 +193,9 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         default_root_dir=str(out_dir),
         enable_progress_bar=True,
     )
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    trainer.fit(
+        module, datamodule=datamodule, ckpt_path=optional_user_path(cfg.get("ckpt_path"), "ckpt_path")
+    )
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     metrics["global_step"] = trainer.global_step
     return metrics

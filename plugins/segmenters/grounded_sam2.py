@@ -274,6 +274,9 @@ class GroundedSAM2Segmenter(Segmenter):
             out[p] |= m
         return {p: mask_ops.dilate(m, self.dilate_px) for p, m in out.items()}
 
+    def observation_keys(self) -> frozenset[str]:
+        return frozenset()  # the RGB frame and the phrases only
+
     def segment(self, rgb, phrases, observation: Mapping[str, Any] | None = None) -> np.ndarray:
         return self.segment_batch([rgb], [phrases], [observation])[0]
 

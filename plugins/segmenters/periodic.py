@@ -46,6 +46,9 @@ class PeriodicSegmenter(Segmenter):
         self._held.clear()
         self.inner.reset()
 
+    def observation_keys(self) -> frozenset[str] | None:
+        return self.inner.observation_keys()
+
     def preflight(self) -> None:
         self.inner.preflight()
 

@@ -20,6 +20,9 @@ class OracleSegmenter(Segmenter):
     def __init__(self, labels_key: str = OBJECT_LABELS_KEY) -> None:
         self.labels_key = labels_key
 
+    def observation_keys(self) -> frozenset[str]:
+        return frozenset({self.labels_key})
+
     def segment(self, rgb, phrases, observation: Mapping[str, Any] | None = None) -> np.ndarray:
         if observation is None or self.labels_key not in observation:
             raise KeyError(
@@ -35,6 +38,9 @@ class OracleSegmenter(Segmenter):
 @SEGMENTERS.register("full")
 class FullSegmenter(Segmenter):
     """Masks the whole frame: the sensor image replaces RGB everywhere (an upper bound on overlay)."""
+
+    def observation_keys(self) -> frozenset[str]:
+        return frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def segment(self, rgb, phrases, observation=None) -> np.ndarray:
         return np.ones(rgb.shape[:2], dtype=bool)
@@ -63,6 +69,9 @@ class BoxesSegmenter(Segmenter):
                 mask_ops.box_mask(group, (100, 100), fractions=False)  # shape checks only
             except ValueError as exc:
                 raise ValueError(f"segmenter.boxes ({name}): {exc}") from None
+
+    def observation_keys(self) -> frozenset[str]:
+        return frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def segment(self, rgb, phrases, observation=None) -> np.ndarray:
         boxes = self.boxes
@@ -95,6 +104,9 @@ class SensorThresholdSegmenter(Segmenter):
         self.above = bool(above)
         self.min_region_px = int(min_region_px)
         self.dilate_px = int(dilate_px)
+
+    def observation_keys(self) -> frozenset[str]:
+        return frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def segment(self, rgb, phrases, observation=None) -> np.ndarray:
         observation = observation or {}

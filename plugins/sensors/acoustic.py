@@ -25,14 +25,29 @@ from omnivla.sensors.beamforming import (
     half_power_beamwidth,
     rescaled_if_overflowed,
 )
-from omnivla.sensors.boards import load_board, positions_m
-from omnivla.sensors.calibrated import CalibratedSensor
+from omnivla.sensors.boards import layered, load_board, positions_m
+from omnivla.sensors.calibrated import CalibratedSensor, default_calibration_problem
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
 from omnivla.sim.scene import Scene, world_to_array
 
 #: calibration of the synthetic rig (omnivla.sim.scene.angular_calibration of the default mount and grid)
 DEFAULT_CALIBRATION = {"rotation_deg": 0.0, "crop": [0.063, 0.1776, 0.8376, 0.8912]}
+
+
+#: the synthetic rig's array (ReSpeaker-like circle, 32 x 16 grid over +-40 deg); a ``geometry`` board file,
+#: then explicit arguments, override it
+_ARRAY = {
+    "n_mics": 6,
+    "radius_m": 0.0463,
+    "sample_rate": 16000,
+    "az_min_deg": -40.0,
+    "az_max_deg": 40.0,
+    "n_az": 32,
+    "el_min_deg": -40.0,
+    "el_max_deg": 40.0,
+    "n_el": 16,
+}
 
 
 @SENSORS.register("acoustic")
@@ -49,21 +64,21 @@ class MicArray(CalibratedSensor):
         geometry: str | Path | None = None,
         mic_positions: Sequence[Sequence[float]] | None = None,
         phat: bool = False,
-        n_mics: int = 6,
-        radius_m: float = 0.0463,
-        sample_rate: int = 16000,
+        n_mics: int | None = None,
+        radius_m: float | None = None,
+        sample_rate: int | None = None,
         n_samples: int = 1024,
         n_fft: int = 512,
         hop: int = 256,
         f_min_hz: float = 500.0,
         f_max_hz: float = 4000.0,
         speed_of_sound: float = 343.0,
-        az_min_deg: float = -40.0,
-        az_max_deg: float = 40.0,
-        n_az: int = 32,
-        el_min_deg: float = -40.0,
-        el_max_deg: float = 40.0,
-        n_el: int = 16,
+        az_min_deg: float | None = None,
+        az_max_deg: float | None = None,
+        n_az: int | None = None,
+        el_min_deg: float | None = None,
+        el_max_deg: float | None = None,
+        n_el: int | None = None,
         floor_db: float = -120.0,
         noise_std: float = 0.02,
         mount_xyz: Sequence[float] = (0.04, 0.03, 0.55),
@@ -77,17 +92,17 @@ class MicArray(CalibratedSensor):
     ) -> None:
         board = load_board(geometry, "microphones") if geometry is not None else {}
         self.geometry = None if geometry is None else str(geometry)
-        if board:
-            sample_rate = int(board.get("sample_rate", sample_rate))
-            grid = {"az_min_deg": az_min_deg, "az_max_deg": az_max_deg, "n_az": n_az}
-            grid |= {"el_min_deg": el_min_deg, "el_max_deg": el_max_deg, "n_el": n_el}
-            grid |= {k: board[k] for k in grid if k in board}
-            az_min_deg, az_max_deg, n_az = grid["az_min_deg"], grid["az_max_deg"], grid["n_az"]
-            el_min_deg, el_max_deg, n_el = grid["el_min_deg"], grid["el_max_deg"], grid["n_el"]
-            if mic_positions is None:
-                mic_positions = positions_m(
-                    board["mic_positions"], board.get("positions_unit", "m"), None, "mic_positions"
-                )
+        given = {"n_mics": n_mics, "radius_m": radius_m, "sample_rate": sample_rate}
+        given |= {"az_min_deg": az_min_deg, "az_max_deg": az_max_deg, "n_az": n_az}
+        given |= {"el_min_deg": el_min_deg, "el_max_deg": el_max_deg, "n_el": n_el}
+        p = layered(given, board, _ARRAY)
+        n_mics, radius_m, sample_rate = p["n_mics"], p["radius_m"], int(p["sample_rate"])
+        az_min_deg, az_max_deg, n_az = p["az_min_deg"], p["az_max_deg"], p["n_az"]
+        el_min_deg, el_max_deg, n_el = p["el_min_deg"], p["el_max_deg"], p["n_el"]
+        if mic_positions is None and "mic_positions" in board:
+            mic_positions = positions_m(
+                board["mic_positions"], board.get("positions_unit", "m"), None, "mic_positions"
+            )
         if mic_positions is not None:
             positions = positions_m(mic_positions, "m", None, "mic_positions")
             n_mics = len(positions)
@@ -114,6 +129,11 @@ class MicArray(CalibratedSensor):
         self.phat = bool(phat)
         self.cmap = make_colormap(vmin, vmax, colormap, nan_color, dynamic_range_db, reference_db)
         self.calibration = load_calibration(calibration, "acoustic")
+        extent = [az_min_deg, az_max_deg, el_min_deg, el_max_deg]
+        default_extent = [_ARRAY[k] for k in ("az_min_deg", "az_max_deg", "el_min_deg", "el_max_deg")]
+        self.calibration_problem = default_calibration_problem(
+            "acoustic", calibration, DEFAULT_CALIBRATION, extent, default_extent
+        )
 
         if mic_positions is None:
             angles = 2 * np.pi * np.arange(self.n_mics) / self.n_mics

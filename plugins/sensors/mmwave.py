@@ -16,6 +16,7 @@ profile (omnivla/sensors/boards/); explicit arguments override the board.
 
 from __future__ import annotations
 
+import logging
 import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -32,12 +33,14 @@ from omnivla.sensors.beamforming import (
     narrowband_beamformer,
     rescaled_if_overflowed,
 )
-from omnivla.sensors.boards import load_board, positions_m
-from omnivla.sensors.calibrated import CalibratedSensor
+from omnivla.sensors.boards import layered, load_board, positions_m
+from omnivla.sensors.calibrated import CalibratedSensor, default_calibration_problem
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
 from omnivla.sensors.fmcw import ChirpProfile, Occluder, fmcw_frame
 from omnivla.sim.scene import Scene, world_to_array
+
+log = logging.getLogger(__name__)
 
 #: calibration of the synthetic rig (omnivla.sim.scene.angular_calibration of the default mount and grid)
 DEFAULT_CALIBRATION = {"rotation_deg": 0.0, "crop": [0.1899, 0.1376, 0.902, 0.7983]}
@@ -62,6 +65,25 @@ _RIG = {
     "el_max_deg": 40.0,
     "n_el": 16,
 }
+
+
+def _warn_if_sweep_changed(board, board_fields: dict, given: dict) -> None:
+    """A board's chirp is a slope and a sample rate: fewer samples than the board's sweep less bandwidth."""
+    n = given.get("n_samples")
+    if board is None or n is None or "n_samples" not in board_fields:
+        return
+    slope = given.get("slope_mhz_per_us") or board_fields.get("slope_mhz_per_us")
+    fs = given.get("sample_rate_msps") or board_fields.get("sample_rate_msps")
+    if slope and fs and int(n) != int(board_fields["n_samples"]) and given.get("bandwidth_ghz") is None:
+        log.warning(
+            "mmwave: n_samples=%d with board '%s' (%d samples) sweeps %.2f GHz instead of the board's "
+            "%.2f GHz (same slope and sample rate); set n_samples: null to keep the board's chirp",
+            int(n),
+            board,
+            int(board_fields["n_samples"]),
+            float(slope) * int(n) / float(fs) / 1e3,
+            float(slope) * int(board_fields["n_samples"]) / float(fs) / 1e3,
+        )
 
 
 @SENSORS.register("mmwave")
@@ -113,11 +135,13 @@ class MmWaveRadar(CalibratedSensor):
         nan_color: Sequence[int] = (0, 0, 0),
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
     ) -> None:
-        given = {k: v for k, v in locals().items() if k in _RIG and v is not None}
-        p = {**_RIG, **(load_board(board, "radar") if board is not None else {}), **given}
-        unknown = set(p) - set(_RIG)
+        given = {k: v for k, v in locals().items() if k in _RIG}
+        board_fields = load_board(board, "radar") if board is not None else {}
+        unknown = set(board_fields) - set(_RIG)
         if unknown:
             raise ValueError(f"board '{board}': unknown field(s) {sorted(unknown)}; allowed: {sorted(_RIG)}")
+        p = layered(given, board_fields, _RIG)
+        _warn_if_sweep_changed(board, board_fields, given)
         self.board = None if board is None else str(board)
         n = int(p["n_samples"])
         if p["slope_mhz_per_us"] is not None and p["sample_rate_msps"] is not None:
@@ -151,6 +175,11 @@ class MmWaveRadar(CalibratedSensor):
         self.mount_xyz = tuple(float(v) for v in mount_xyz)
         self.cmap = make_colormap(vmin, vmax, colormap, nan_color, dynamic_range_db, reference_db)
         self.calibration = load_calibration(calibration, "mmwave")
+        extent = [p["az_min_deg"], p["az_max_deg"], p["el_min_deg"], p["el_max_deg"]]
+        default_extent = [_RIG["az_min_deg"], _RIG["az_max_deg"], _RIG["el_min_deg"], _RIG["el_max_deg"]]
+        self.calibration_problem = default_calibration_problem(
+            "mmwave", calibration, DEFAULT_CALIBRATION, extent, default_extent
+        )
 
         ranges = self.profile.ranges_m
         self.range_bins = np.flatnonzero((ranges >= self.min_range_m) & (ranges <= self.max_range_m))

@@ -16,7 +16,7 @@ import numpy as np
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap
-from omnivla.sensors.boards import load_board
+from omnivla.sensors.boards import layered, load_board
 from omnivla.sensors.calibrated import CalibratedSensor
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import FixedColormap
@@ -26,6 +26,18 @@ from omnivla.sim.scene import Scene, pinhole_table_points
 
 #: calibration of the synthetic rig (omnivla.sim.scene.pinhole_calibration of the default mount)
 DEFAULT_CALIBRATION = {"rotation_deg": 10.0, "crop": [0.0774, -0.0464, 0.8458, 0.9781]}
+
+
+#: the synthetic rig's camera (MLX90640-like); a ``camera`` board file, then explicit arguments, override it
+_CAMERA = {
+    "rows": 24,
+    "cols": 32,
+    "fov_deg": 55.0,
+    "noise_c": 0.08,
+    "blur_sigma_px": 0.6,
+    "input_format": "degC",
+    "telemetry_rows": 0,
+}
 
 
 @SENSORS.register("thermal")
@@ -39,14 +51,14 @@ class ThermalCamera(CalibratedSensor):
         camera: str | Path | None = None,
         input_format: str | None = None,
         telemetry_rows: int | None = None,
-        rows: int = 24,
-        cols: int = 32,
-        fov_deg: float = 55.0,
+        rows: int | None = None,
+        cols: int | None = None,
+        fov_deg: float | None = None,
         mount_xyz: Sequence[float] = (0.03, -0.02, 0.75),
         mount_yaw_deg: float = 10.0,
         ambient_c: float = 24.0,
-        noise_c: float = 0.08,
-        blur_sigma_px: float = 0.6,
+        noise_c: float | None = None,
+        blur_sigma_px: float | None = None,
         vmin: float = 15.0,
         vmax: float = 45.0,
         colormap: str = "inferno",
@@ -54,15 +66,20 @@ class ThermalCamera(CalibratedSensor):
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
     ) -> None:
         board = load_board(camera, "thermal") if camera is not None else {}
+        if "netd_c" in board:  # a datasheet's NETD is the simulated per-pixel noise
+            board = {**board, "noise_c": board["netd_c"]}
         self.camera = None if camera is None else str(camera)
-        rows, cols = int(board.get("rows", rows)), int(board.get("cols", cols))
-        fov_deg = float(board.get("fov_deg", fov_deg))
-        noise_c = float(board.get("netd_c", noise_c))
-        blur_sigma_px = float(board.get("blur_sigma_px", blur_sigma_px))
-        self.input_format = str(input_format or board.get("input_format", "degC"))
-        self.telemetry_rows = int(
-            telemetry_rows if telemetry_rows is not None else board.get("telemetry_rows", 0)
-        )
+        given = {"rows": rows, "cols": cols, "fov_deg": fov_deg, "noise_c": noise_c}
+        given |= {
+            "blur_sigma_px": blur_sigma_px,
+            "input_format": input_format,
+            "telemetry_rows": telemetry_rows,
+        }
+        p = layered(given, board, _CAMERA)
+        rows, cols, fov_deg = int(p["rows"]), int(p["cols"]), float(p["fov_deg"])
+        noise_c, blur_sigma_px = float(p["noise_c"]), float(p["blur_sigma_px"])
+        self.input_format = str(p["input_format"])
+        self.telemetry_rows = int(p["telemetry_rows"])
         if self.input_format not in CONVERTERS:
             raise ValueError(f"input_format: expected one of {sorted(CONVERTERS)}, got {self.input_format!r}")
         if rows < 1 or cols < 1:

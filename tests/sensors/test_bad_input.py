@@ -8,6 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import SENSORS
 from omnivla.sensors.colormaps import DynamicRangeColormap, colormap_lut, make_colormap
 
@@ -118,3 +119,57 @@ def test_radar_random_shapes_and_values(radar, shape, data) -> None:
         assert "n_tx, n_rx, n_chirps, n_samples" in str(exc)
         return
     assert np.isfinite(m.values).all() and m.values.min() >= radar.floor_db
+
+
+# Board precedence, the same for every sensor: explicit arguments > board file > plugin defaults.
+def test_explicit_grid_wins_over_the_array_file():
+    # respeaker6.yaml: 64 x 32 over +-60 deg; explicit n_az/az range must win, the file's n_el stays
+    mics = SENSORS.build("acoustic", geometry="respeaker6", n_az=32, az_min_deg=-40.0, az_max_deg=40.0)
+    assert len(mics.azimuth_deg) == 32 and mics.azimuth_deg[0] == -40.0 and mics.azimuth_deg[-1] == 40.0
+    assert len(mics.elevation_deg) == 32 and mics.elevation_deg[-1] == 60.0  # from the file
+    assert mics.n_mics == 6 and np.isclose(np.hypot(*mics.element_positions[1]), 0.0463, atol=1e-4)
+
+
+def test_explicit_size_wins_over_the_camera_file():
+    lepton = SENSORS.build("thermal", camera="lepton35")
+    assert lepton.raw_spec().shape == (120, 160) and lepton.noise_c == 0.05  # FLIR: 160 x 120, NETD 50 mK
+    small = SENSORS.build("thermal", camera="lepton35", rows=60, cols=80)
+    assert small.raw_spec().shape == (60, 80) and small.input_format == "lepton35_centikelvin"
+
+
+def test_explicit_chirp_wins_over_the_radar_file_and_a_shorter_sweep_is_reported(caplog):
+    isk = SENSORS.build("mmwave", board="iwr6843isk")
+    # TI IWR6843ISK profile of the board file: 60.012 MHz/us for 256 samples at 4.4 Msps = 3.49 GHz
+    assert np.isclose(isk.bandwidth_hz, 60.012e12 * 256 / 4.4e6)
+    with caplog.at_level("WARNING"):
+        short = SENSORS.build("mmwave", board="iwr6843isk", n_samples=64)
+    assert short.raw_spec().shape[-2] == 64
+    assert "0.87 GHz instead of the board's 3.49 GHz" in caplog.text
+
+
+def test_the_default_configs_leave_a_board_its_own_rig(tmp_path):
+    from tests.conftest import compose_config
+
+    cfg = compose_config(["sensor=all", "sensor.mmwave.board=iwr6843isk", "sensor.thermal.camera=lepton35"])
+    radar = build_plugin(SENSORS, cfg.sensor.mmwave, "sensor.mmwave")
+    thermal = build_plugin(SENSORS, cfg.sensor.thermal, "sensor.thermal")
+    assert radar.raw_spec().shape == (3, 4, 64, 256, 2) and np.isclose(
+        radar.bandwidth_hz / 1e9, 3.49, atol=0.01
+    )
+    assert thermal.raw_spec().shape == (120, 160)
+
+
+def test_a_default_calibration_is_not_kept_for_another_grid():
+    from omnivla.sensors.calibration import CalibrationError
+
+    mics = SENSORS.build("acoustic", geometry="respeaker6")  # +-60 deg; the default was fitted for +-40
+    with pytest.raises(
+        CalibrationError, match=r"sensor 'acoustic'.*\[-40, 40\].*\[-60, 60\].*sensor\.acoustic\.calibration"
+    ):
+        mics.calibrate(mics.preprocess(np.zeros((1024, 6), np.float32)), (64, 64))
+    finer = SENSORS.build("acoustic", n_az=64, n_el=32)  # same extent, finer grid: the crop still fits
+    finer.calibrate(finer.preprocess(np.zeros((1024, 6), np.float32)), (64, 64))
+    own = SENSORS.build(
+        "acoustic", geometry="respeaker6", calibration={"rotation_deg": 0.0, "crop": [0, 0, 1, 1]}
+    )
+    own.calibrate(own.preprocess(np.zeros((1024, 6), np.float32)), (64, 64))

@@ -49,11 +49,42 @@ def test_board_geometry_and_profile(isk) -> None:
     assert isk.raw_shape == (3, 4, 2, 256)
     xs = np.sort(isk.element_positions[np.isclose(isk.element_positions[:, 1], 0), 0]) / lam
     assert np.allclose(np.diff(xs), 0.5) and len(xs) == 8  # 8 azimuth elements at λ/2
-    low = isk.element_positions[np.isclose(isk.element_positions[:, 1], -lam / 2)]
-    assert len(low) == 4
+    high = isk.element_positions[np.isclose(isk.element_positions[:, 1], lam / 2)]
+    assert len(high) == 4
     assert isk.start_freq_hz >= 60e9 and isk.start_freq_hz + isk.bandwidth_hz <= 64e9
     assert np.isclose(isk.range_resolution, 299_792_458.0 * 4.4e6 / (2 * 60.012e12 * 256))
     assert len(isk.azimuth_deg) == 64 and len(isk.elevation_deg) == 32
+
+
+# TI's IWR6843ISK antennas, in wavelengths relative to TX1/RX1 (x right, y up, seen from the front):
+# RX1-RX4 at lambda/2 pitch; TX3 2 lambda right of TX1; TX2 lambda right of TX1 and lambda/2 up ("the ISK,
+# in which the second antenna is elevated": TI E2E thread 913447; the lambda/2 elevation offset of TX2:
+# TI SWRU585, IWR6843L EVM user's guide, sec. 4.1, the same antenna pattern).
+TI_ISK_TX = [[0.0, 0.0], [1.0, 0.5], [2.0, 0.0]]
+TI_ISK_RX = [[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [1.5, 0.0]]
+
+
+def test_isk_board_matches_ti_antenna_geometry(isk) -> None:
+    lam = isk.wavelength
+    tx, rx = isk.tx_positions / lam, isk.rx_positions / lam
+    np.testing.assert_allclose(tx - tx[0], TI_ISK_TX, atol=1e-9)
+    np.testing.assert_allclose(rx - rx[0], TI_ISK_RX, atol=1e-9)
+
+
+@pytest.mark.parametrize("el", [15.0, -15.0])
+def test_isk_images_a_target_above_boresight_above_it(isk, el) -> None:
+    """Echoes made with TI's geometry, not the board file's: the board's beamformer images them there."""
+    lam = isk.wavelength
+    raw = fmcw_frame(
+        isk.profile,
+        np.asarray(TI_ISK_TX) * lam,
+        np.asarray(TI_ISK_RX) * lam,
+        _point(0.8, 10.0, el)[None],
+        np.ones(1),
+        rng=np.random.default_rng(0),
+    )
+    az, got_el, _, _ = _peak(isk.preprocess(raw))
+    assert abs(got_el - el) < 6.0 and abs(az - 10.0) < 4.0
 
 
 @pytest.mark.parametrize("board", ["isk", "aop"])

@@ -62,14 +62,13 @@ def test_hidden_state_reaches_only_its_sensor(sim, sensors, task) -> None:
     try:
         assert a.layout.target != b.layout.target
         commands = a.expert  # both episodes are driven by the same command sequence
-        for t, action in enumerate(commands):
-            if t in (0, 12, len(commands) - 1):
-                fa, fb = a.frame(), b.frame()
-                for camera in CAMERAS:
-                    assert np.array_equal(fa[camera_key(camera)], fb[camera_key(camera)]), (camera, t)
-                assert np.array_equal(fa[OBJECT_LABELS_KEY], fb[OBJECT_LABELS_KEY])
-                key = sensors[task].raw_key
-                assert not np.array_equal(fa[key], fb[key]), f"the {task} sensor must see the hidden state"
+        for t, action in enumerate(commands):  # every frame of the episode
+            fa, fb = a.frame(), b.frame()
+            for camera in CAMERAS:
+                assert np.array_equal(fa[camera_key(camera)], fb[camera_key(camera)]), (camera, t)
+            assert np.array_equal(fa[OBJECT_LABELS_KEY], fb[OBJECT_LABELS_KEY]), t
+            key = sensors[task].raw_key
+            assert not np.array_equal(fa[key], fb[key]), f"the {task} sensor must see the hidden state ({t})"
             a.command(action)
             b.command(action)
     finally:

@@ -11,6 +11,7 @@ from typing import Any
 
 from omnivla.backbones.base import BackbonePlugin, checkpoint_fields, resolve_pretrained
 from omnivla.backbones.tiny_assets import write_tiny_tokenizer
+from omnivla.paths import optional_user_path
 from omnivla.registry import BACKBONES
 
 PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
@@ -44,13 +45,24 @@ class Pi0Backbone(BackbonePlugin):
 
     def __init__(self, tokenizer: str | None = None, **common: Any) -> None:
         super().__init__(**common)
-        self.tokenizer = tokenizer
+        self.tokenizer = optional_user_path(tokenizer, "backbone.tokenizer")
 
     def preflight(self) -> None:
         if self.pretrained:
             resolve_pretrained(self.pretrained, "Pi0 policy")
-            if self.tokenizer:
-                resolve_pretrained(self.tokenizer, "PaliGemma tokenizer")
+            # the tokenizer is loaded only after the 3B model is built: check it now, not minutes later
+            resolve_pretrained(self._pretrained_tokenizer(), "PaliGemma tokenizer (backbone.tokenizer)")
+
+    def _pretrained_tokenizer(self) -> str:
+        """backbone.tokenizer, else the checkpoint's own, else PaliGemma's."""
+        from lerobot.configs.policies import PreTrainedConfig
+
+        if self.tokenizer:
+            return self.tokenizer
+        self.config_class()  # registers the policy types a checkpoint's config.json may name
+        return getattr(PreTrainedConfig.from_pretrained(self.pretrained), "tokenizer_name", None) or (
+            PALIGEMMA_TOKENIZER
+        )
 
     def config_class(self) -> type:
         from .modeling import OmniVLAPi0Config
@@ -60,11 +72,11 @@ class Pi0Backbone(BackbonePlugin):
     def backbone_fields(self, sensor_image_keys: list[str]) -> dict[str, Any]:
         if self.pretrained:
             fields = checkpoint_fields(self.pretrained, sensor_image_keys)
-            fields["tokenizer_name"] = self.tokenizer or fields.get("tokenizer_name") or PALIGEMMA_TOKENIZER
+            fields["tokenizer_name"] = self._pretrained_tokenizer()
             return fields
         if self.tiny is not None:
             spec = TinyPi0Spec(**self.tiny)
-            folder = Path(self.assets_dir).expanduser().resolve() / f"tiny_tokenizer_{spec.vocab_size}"
+            folder = Path(self.assets_dir).resolve() / f"tiny_tokenizer_{spec.vocab_size}"
             return {
                 "tokenizer_name": str(write_tiny_tokenizer(folder, spec.vocab_size)),
                 "tiny_gemma": dict(self.tiny),

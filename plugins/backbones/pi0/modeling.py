@@ -158,6 +158,9 @@ class OmniVLAPi0Model(SensorProjectorModel, PI0Pytorch):
         self.action_time_mlp_in = nn.Linear(2 * width, width)
         self.action_time_mlp_out = nn.Linear(width, width)
         self.gradient_checkpointing_enabled = False
+        if config.compile_model:  # as PI0Pytorch.__init__ does for the full-size model
+            self.sample_actions = torch.compile(self.sample_actions, mode=config.compile_mode)
+            self.forward = torch.compile(self.forward, mode=config.compile_mode)
 
     @property
     def rgb_projector(self) -> nn.Module:
@@ -179,6 +182,27 @@ class OmniVLAPi0Model(SensorProjectorModel, PI0Pytorch):
         return self.prepend_image_tokens(
             embs, pad_masks, super().embed_prefix([], [], lang_tokens, lang_masks)
         )
+
+
+def masked_flow_loss(
+    losses: torch.Tensor, pad: torch.Tensor, reduction: str = "mean"
+) -> tuple[torch.Tensor, dict]:
+    """The flow-matching loss over real steps only: ``losses`` (batch, steps, dims), ``pad`` (batch, steps).
+
+    ``mean``: the mean over every real (step, dim) of the batch; ``none``: one mean per sample over its own
+    real steps. A sample with no real step counts as one element of zero loss (never a division by 0).
+    """
+    valid = (~pad).unsqueeze(-1).to(losses.dtype)
+    kept = losses * valid
+    count = (valid.sum(dim=(1, 2)) * losses.shape[-1]).clamp_min(1)
+    per_sample = kept.sum(dim=(1, 2)) / count
+    info = {"loss_per_dim": (kept.sum(dim=(0, 1)) / valid.sum().clamp_min(1)).tolist()}
+    if reduction == "none":
+        info["loss"] = per_sample.mean().item()
+        return per_sample, info
+    loss = kept.sum() / count.sum()
+    info["loss"] = loss.item()
+    return loss, info
 
 
 class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
@@ -232,16 +256,7 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
         time = self.model.sample_time(actions.shape[0], actions.device)
         losses = self.model.forward(images, img_masks, *lang, state, actions, noise, time)
         losses = losses[:, :, : self.config.output_features["action"].shape[0]]
-        valid = (~pad).unsqueeze(-1).to(losses.dtype)
-        count = (valid.sum(dim=(1, 2)) * losses.shape[-1]).clamp_min(1)
-        per_sample = (losses * valid).sum(dim=(1, 2)) / count
-        info = {"loss_per_dim": ((losses * valid).sum(dim=(0, 1)) / valid.sum().clamp_min(1)).tolist()}
-        if reduction == "none":
-            info["loss"] = per_sample.mean().item()
-            return per_sample, info
-        loss = (losses * valid).sum() / count.sum()
-        info["loss"] = loss.item()
-        return loss, info
+        return masked_flow_loss(losses, pad, reduction)
 
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = True, **kwargs):

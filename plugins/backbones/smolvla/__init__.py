@@ -10,6 +10,7 @@ from typing import Any
 
 from omnivla.backbones.base import BackbonePlugin, checkpoint_fields, resolve_pretrained
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
+from omnivla.paths import optional_user_path
 from omnivla.registry import BACKBONES
 
 POLICY_TYPE = "omnivla_smolvla"
@@ -26,7 +27,7 @@ class SmolVLABackbone(BackbonePlugin):
 
     def __init__(self, vlm_model_name: str | None = None, **common: Any) -> None:
         super().__init__(**common)
-        self.vlm_model_name = vlm_model_name
+        self.vlm_model_name = optional_user_path(vlm_model_name, "backbone.vlm_model_name")
 
     def preflight(self) -> None:
         if self.pretrained:
@@ -47,7 +48,7 @@ class SmolVLABackbone(BackbonePlugin):
             return fields
         if self.tiny is not None:
             spec = TinyVLMSpec(**self.tiny)
-            vlm = str(Path(self.assets_dir).expanduser().resolve() / f"tiny_smolvlm_{_spec_tag(spec)}")
+            vlm = str(Path(self.assets_dir).resolve() / f"tiny_smolvlm_{_spec_tag(spec)}")
             write_tiny_smolvlm(vlm, spec)
             return {
                 "vlm_model_name": vlm,

@@ -111,6 +111,22 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
             init_position_embedding(vision.embeddings.position_embedding)
         self.reset()
 
+    @property
+    def parameter_notes(self) -> list[str]:
+        """What the parameter report's counts do not say by themselves."""
+        if self.config.train_expert_only:
+            return []
+        frozen = sum(
+            p.numel()
+            for n, p in self.model.vlm_with_expert.vlm.named_parameters()
+            if "text_model" in n and not p.requires_grad
+        )
+        return [
+            f"language model: {frozen:,} parameters stay frozen with train_expert_only=false: lerobot's "
+            "SmolVLA freezes the VLM's last layer (its key/value projections included), final norm and "
+            "lm_head (its DDP workaround); the paper trains the whole LLM"
+        ]
+
     def prepare_images(self, batch):
         self.check_images(batch)
         return super().prepare_images(batch)

@@ -1,0 +1,67 @@
+"""Which LeRobotDataset a run reads: the embedded synthetic tabletop or the MuJoCo demonstrations (both
+simulated on first use with the run's sensor rigs, then reused), or the user's own."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from omnivla.data.datamodule import DatasetSource
+from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
+from omnivla.paths import user_path
+from omnivla.sensors.rig import simulated_rigs
+
+
+def sensor_rigs(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> tuple[tuple[str, ...], dict]:
+    """(names, rigs) of the sensors a simulator records: ``data.sensors`` and the configured ones, each
+    with its configured rig (board, camera model, geometry) and ``data.sensor_params`` on top."""
+    configured = OmegaConf.to_container(sensor_cfg, resolve=True) if sensor_cfg is not None else {}
+    names = list(data_cfg.get("sensors") or [])
+    names += [name for name in configured if name not in names]
+    params = data_cfg.get("sensor_params") or {}
+    params = OmegaConf.to_container(params, resolve=True) if OmegaConf.is_config(params) else dict(params)
+    return tuple(names), simulated_rigs(configured, names, params)
+
+
+def resolve_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None = None) -> DatasetSource:
+    """The LeRobotDataset to train on; ``sensor_cfg`` (the run's ``sensor`` group) sets the simulated rigs."""
+    kind = data_cfg.kind
+    if kind == "synthetic":
+        from omnivla.sim.tabletop import TASKS
+
+        unknown = [t for t in data_cfg.tasks if t not in TASKS]
+        if unknown:
+            raise ValueError(
+                f"data.tasks: the tabletop has no task {unknown} (its tasks: {', '.join(TASKS)}); data.tasks "
+                f"defaults to the configured sensors' names, so a sensor without a task of its own needs "
+                f"data.tasks=[...] set to the tasks to train on"
+            )
+        sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
+        spec = SyntheticSpec(
+            tasks=tuple(data_cfg.tasks),
+            sensors=sensors,
+            episodes_per_task=data_cfg.episodes_per_task,
+            episode_length=data_cfg.episode_length,
+            image_size=tuple(data_cfg.image_size),
+            fps=data_cfg.fps,
+            seed=data_cfg.seed,
+            sensor_params=rigs,
+        )
+        repo_id, root = ensure_synthetic_dataset(spec, user_path(data_cfg.dir, "data.dir"))
+        return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
+    if kind == "mujoco":
+        from dataclasses import replace
+
+        from omnivla.sim.record import ensure_mujoco_dataset, spec_from_config
+
+        sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
+        spec = replace(spec_from_config(data_cfg), sensors=sensors, sensor_params=rigs)
+        repo_id, root = ensure_mujoco_dataset(spec, user_path(data_cfg.dir, "data.dir"))
+        return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
+    if kind == "lerobot":
+        if not data_cfg.get("repo_id"):
+            raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
+        root = Path(user_path(data_cfg.root, "data.root")) if data_cfg.get("root") else None
+        return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))
+    raise ValueError(f"data.kind must be 'synthetic', 'mujoco' or 'lerobot', got '{kind}'")
