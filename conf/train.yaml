@@ -7,6 +7,7 @@ defaults:
   - backbone: smolvla
   - data: synthetic
   - trainer: cpu
+  - callbacks: default
   - logger: default
   - preset: tiny
   - _self_
@@ -24,7 +25,7 @@ eval: null
 # Start from the weights of an exported policy folder (<run>/policy), e.g. Table III's pretrained OmniVLA.
 # The architecture is this run's (backbone, sensors, preset) and must match the folder's tensor by tensor.
 init_from: null
-run_name: ${hydra:runtime.choices.backbone}-${hydra:runtime.choices.sensor}-${hydra:runtime.choices.representation}
+run_name: ${hydra:runtime.choices.backbone}-${omnivla.sensors:${hydra:runtime.choices.sensor},${oc.dict.keys:sensor}}-${hydra:runtime.choices.representation}
 
 hydra:
   run:

@@ -21,3 +21,19 @@ def plain(data: Any) -> Any:
     if isinstance(data, Sequence) and not isinstance(data, str | bytes):
         return [plain(v) for v in data]
     return data
+
+
+def sensor_selection_name(choice: Any, names: Sequence[str]) -> str:
+    """The run-name part for the configured sensors: the ``sensor`` option chosen (``thermal``, ``all``), or,
+    for a list selection such as ``sensor=[thermal,depth]`` (no single option), the names joined by ``+``."""
+    if isinstance(choice, str) and choice not in ("", "None"):
+        return choice
+    return "+".join(str(n) for n in names) or "nosensor"
+
+
+def register_resolvers() -> None:
+    """OmegaConf resolvers the configs use (``${omnivla.sensors:...}``); registering twice is harmless."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("omnivla.sensors"):
+        OmegaConf.register_new_resolver("omnivla.sensors", sensor_selection_name)

@@ -2,7 +2,8 @@
 
 ``OmniVLAPolicy.from_pretrained(folder)`` rebuilds the sensor pipeline recorded in the checkpoint
 (sensors, calibration, colormap ranges, representation, segmenter, prompter), so the raw frames of
-DESIGN.md go through the same code as in training, then through lerobot's processors and the policy.
+docs/ARCHITECTURE.md ("Sensors") go through the same code as in training, then through lerobot's
+processors and the policy.
 Images of any size are accepted: sensor images are made at the RGB frame's size and the backbone resizes
 with padding to its input resolution, as lerobot does.
 """

@@ -14,17 +14,10 @@ import cv2
 import numpy as np
 
 from omnivla.perception.pipeline import SensorPipeline
-from omnivla.perception.preview import _TITLE_H, contact_sheet, write_png
+from omnivla.perception.preview import TITLE_H, contact_sheet, pick_frames, write_png  # noqa: F401
 
 SCALE = 3
 GAP = 4
-
-
-def pick_frames(total: int, n: int) -> list[int]:
-    """``n`` frame indices spread evenly over the dataset (all of them when it is smaller)."""
-    if n <= 0:
-        raise ValueError(f"--frames must be >= 1, got {n}")
-    return sorted(set(np.linspace(0, total - 1, num=min(n, total)).round().astype(int).tolist()))
 
 
 def sheets(dataset, pipeline: SensorPipeline, indices: Sequence[int]) -> dict[str, np.ndarray]:
@@ -49,7 +42,7 @@ def sheets(dataset, pipeline: SensorPipeline, indices: Sequence[int]) -> dict[st
         sheet = contact_sheet(rows, titles, scale=SCALE)
         tile_h = rows[0][0].shape[0] * SCALE
         for i, label in enumerate(labels):  # row label on the RGB tile's bottom edge
-            y = _TITLE_H + i * (tile_h + GAP) + tile_h - 4
+            y = TITLE_H + i * (tile_h + GAP) + tile_h - 4
             cv2.putText(sheet, label[:40], (3, y), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 2, cv2.LINE_AA)
             cv2.putText(
                 sheet, label[:40], (3, y), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA

@@ -63,6 +63,13 @@ class Registry:
         """Instantiate plugin ``name`` with ``params`` (the option's YAML without the ``plugin`` key)."""
         return self.get(name)(**params)
 
+    def build_option(self, option: Any, where: str) -> Any:
+        """Build from a config option ``{plugin: name, **params}``; ``where`` names the config key."""
+        params = dict(option)
+        if "plugin" not in params:
+            raise KeyError(f"config '{where}' has no 'plugin' key naming the {self.kind} plugin to build")
+        return self.build(params.pop("plugin"), **params)
+
     def names(self) -> list[str]:
         load_plugins()
         return sorted(self._classes)
@@ -72,10 +79,17 @@ class Registry:
         return name in self._classes
 
 
+def build_plugin(registry: Registry, option: Any, where: str) -> Any:
+    """``registry.build_option(option, where)``: one configured component from its Hydra option."""
+    return registry.build_option(option, where)
+
+
 SENSORS = Registry("sensor")
 SEGMENTERS = Registry("segmenter")
 BACKBONES = Registry("backbone")
 PROMPTERS = Registry("prompter")
+#: ``data.kind`` -> a function ``(data_cfg, sensor_cfg) -> DatasetSource`` (``omnivla.data.sources``)
+DATA_SOURCES = Registry("data source")
 
 _loaded = False
 

@@ -17,6 +17,8 @@ from hydra.core.global_hydra import GlobalHydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, open_dict, read_write  # noqa: E402
 
+import omnivla  # noqa: E402, F401  (registers the resolvers the configs use)
+
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
 # Small enough for seconds, big enough for a train/val split by episode.

@@ -18,6 +18,7 @@ GROUPS = [
     "trainer",
     "logger",
     "preset",
+    "callbacks",
 ]
 
 
@@ -116,3 +117,30 @@ def test_tiny_schedule_applies_to_the_tiny_backbone_and_a_user_override_wins(tmp
     assert config.chunk_size == 6  # the user's value over the tiny schedule's 10
     assert config.n_action_steps == cfg.backbone.tiny_policy.n_action_steps
     assert config.optimizer_lr == cfg.backbone.tiny_policy.optimizer_lr
+
+
+def test_a_list_of_sensors_names_the_run_and_its_wandb_group(tmp_path):
+    cfg = compose_config(["sensor=[thermal,mmwave]"], tmp_path)
+    assert cfg.run_name == "smolvla-thermal+mmwave-masked"  # not "smolvla-None-masked"
+    assert (
+        cfg.logger.wandb.group == "smolvla-thermal+mmwave"
+        and "sensor:thermal+mmwave" in cfg.logger.wandb.tags
+    )
+    assert compose_config(["sensor=all"], tmp_path).run_name == "smolvla-all-masked"
+
+
+def test_callbacks_are_instantiated_from_the_group_and_one_can_be_removed(tmp_path):
+    from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
+
+    from omnivla.training.callbacks import ExportPolicy, PlotMetrics, PreviewImages
+    from omnivla.training.train import make_callbacks
+
+    cfg = compose_config(["train.checkpoint_every_n_steps=7"], tmp_path)
+    built = make_callbacks(cfg)
+    kinds = [type(c) for c in built]
+    assert kinds == [ModelCheckpoint, LearningRateMonitor, ExportPolicy, PreviewImages, PlotMetrics]
+    checkpoint = built[0]
+    assert checkpoint.dirpath == str(tmp_path / "checkpoints") and checkpoint._every_n_train_steps == 7
+    assert built[2].folder == tmp_path / "policy"
+    fewer = make_callbacks(compose_config(["~callbacks.preview"], tmp_path))
+    assert PreviewImages not in [type(c) for c in fewer] and len(fewer) == 4

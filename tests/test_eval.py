@@ -206,3 +206,16 @@ def test_evaluate_segments_at_a_lower_rate_than_control(checkpoint, tmp_path, mo
     monkeypatch.setattr(inner_cls, "segment", count("inner", inner))
     ev.evaluate(eval_cfg(checkpoint, trials=1, max_steps=6, videos=0, segment_every=3), tmp_path)
     assert calls["outer"] >= 6 and calls["inner"] == -(-calls["outer"] // 3)
+
+
+def test_checkpoint_given_from_home_evaluates_the_rig_it_recorded(checkpoint, tmp_path, monkeypatch):
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from omnivla.eval.evaluate import evaluate
+
+    recorded = PreTrainedConfig.from_pretrained(str(checkpoint)).omnivla_pipeline["sim_rigs"]
+    assert recorded["thermal"]["plugin"] == "thermal" and "vmin" not in recorded["thermal"]
+    monkeypatch.setenv("HOME", str(checkpoint.parent.parent))
+    home_path = f"~/{checkpoint.parent.name}/{checkpoint.name}"
+    summary = evaluate(eval_cfg(home_path, trials=1, videos=0), tmp_path)
+    assert summary["thermal"]["trials"] == 1

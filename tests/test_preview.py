@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 
 from omnivla.perception.preview import contact_sheet
-from omnivla.training.plots import line_plot
 
 
 def test_contact_sheet_places_each_tile_in_its_cell():
@@ -23,11 +22,3 @@ def test_contact_sheet_rejects_ragged_input():
         contact_sheet([[tile]], ["a", "b"])
     with pytest.raises(ValueError, match=r"tile \(0, 1\)"):
         contact_sheet([[tile, np.zeros((4, 4, 3), np.uint8)]], ["a", "b"])
-
-
-def test_line_plot_draws_the_series():
-    img = line_plot({"loss": ([0, 1, 2], [3.0, 2.0, 1.0])}, "loss")
-    blank = np.full_like(img, 255)
-    assert (img != blank).any(axis=2).sum() > 200
-    with pytest.raises(ValueError):
-        line_plot({}, "empty")

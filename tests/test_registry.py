@@ -76,3 +76,14 @@ def test_entry_point_plugins_are_discovered(tmp_path, monkeypatch):
         assert PROMPTERS.build("fake_entry_point").phrases("t", None, "thermal") == ["thing"]
     finally:
         sys.modules.pop("omnivla_fake_plugin", None)
+
+
+def test_data_sources_are_a_registry_and_an_unknown_kind_lists_them(tmp_path):
+    from omnivla.data.sources import resolve_source
+    from omnivla.registry import DATA_SOURCES, UnknownPluginError
+    from tests.conftest import compose_config
+
+    assert {"synthetic", "mujoco", "lerobot"} <= set(DATA_SOURCES.names())
+    cfg = compose_config(["data.kind=hdf5"], tmp_path)
+    with pytest.raises(UnknownPluginError, match="hdf5.*lerobot, mujoco, synthetic"):
+        resolve_source(cfg.data, cfg.sensor)

@@ -2,7 +2,7 @@
 # Fig. 6 of the paper: thermal-task success rate against the number of demonstrations, OmniVLA
 # (representation=masked) against VLA-RAW (raw), 25 closed-loop trials per point: 8 jobs.
 #   python train.py -m experiment=fig6_demos
-#   python train.py -m experiment=fig6_demos data.episodes_per_task=5,10,20,40   # other points
+#   python train.py -m experiment=fig6_demos data.episodes_per_task=5,10,20,40,80   # other points
 #   python -m omnivla.eval.report multirun/<date>/<time>    # fig6_demos_success_vs_episodes_per_task.png
 defaults:
   - override /sensor: thermal

@@ -7,8 +7,7 @@ from pathlib import Path
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from omnivla.perception.pipeline import build_plugin
-from omnivla.registry import BACKBONES
+from omnivla.registry import BACKBONES, build_plugin
 
 STATE_DIM = ACTION_DIM = 4
 CHUNK = 5

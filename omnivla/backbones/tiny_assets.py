@@ -7,12 +7,12 @@ model hub. The assets are deterministic: the same arguments always produce the s
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
+
+from omnivla.files import write_once
 
 # A small corpus covering the instructions of the synthetic tasks and everyday manipulation words; the
 # byte-level BPE still encodes any other text (as bytes), so user tasks never fail to tokenize.
@@ -83,29 +83,6 @@ def build_tokenizer(vocab_size: int, extra_special: dict[str, str] | None = None
         unk_token=UNK,
         extra_special_tokens=extra_special,
     )
-
-
-def write_once(folder: Path, marker: dict, write) -> Path:
-    """Write assets into ``folder`` unless an identical set is already there (atomic via rename)."""
-    stamp = folder / "omnivla_tiny.json"
-    if stamp.exists() and json.loads(stamp.read_text()) == marker:
-        return folder
-    tmp = folder.with_name(f".{folder.name}.tmp-{os.getpid()}")
-    tmp.mkdir(parents=True, exist_ok=True)
-    write(tmp)
-    (tmp / "omnivla_tiny.json").write_text(json.dumps(marker, sort_keys=True))
-    if folder.exists():
-        import shutil
-
-        shutil.rmtree(folder, ignore_errors=True)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        tmp.rename(folder)
-    except OSError:  # another process won the race; its files are identical
-        import shutil
-
-        shutil.rmtree(tmp, ignore_errors=True)
-    return folder
 
 
 def write_tiny_smolvlm(folder: str | Path, spec: TinyVLMSpec = TinyVLMSpec()) -> Path:

@@ -1,7 +1,7 @@
 """Add raw sensor streams to a recorded LeRobotDataset: the recording format OmniVLA trains on.
 
 A dataset with sensors carries, besides its cameras, ``observation.state``, ``action`` and ``task``, one
-stream per sensor (DESIGN.md raw formats, stored through ``SensorPlugin.to_storage``):
+stream per sensor (the raw formats of docs/ARCHITECTURE.md, stored through ``SensorPlugin.to_storage``):
 
 =====================================  =======  ======================================================
 key                                    dtype    shape
@@ -33,7 +33,7 @@ from tqdm.auto import tqdm
 
 from omnivla.data.frames import FrameReader
 from omnivla.data.precompute import copied_features, source_row
-from omnivla.data.synthetic import write_aside
+from omnivla.files import write_aside
 from omnivla.sensors.base import SensorPlugin
 
 log = logging.getLogger(__name__)
@@ -138,8 +138,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
     args, overrides = parser.parse_known_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from omnivla.data.precompute import compose_train_config
-    from omnivla.perception.pipeline import build_plugin
-    from omnivla.registry import SENSORS
+    from omnivla.registry import SENSORS, build_plugin
 
     cfg = compose_train_config(overrides)
     sensors = {name: build_plugin(SENSORS, opt, f"sensor.{name}") for name, opt in cfg.sensor.items()}

@@ -7,8 +7,6 @@ episodes). The action chunk comes from lerobot's ``delta_timestamps``.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import lightning as L
@@ -16,32 +14,15 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from omnivla.data.sources import DatasetSource
+from omnivla.data.streams import (  # noqa: F401  (re-exported)
+    MissingStreamError,
+    StreamShapeError,
+    check_streams,
+)
 from omnivla.perception.pipeline import SensorPipeline
 
 log = logging.getLogger(__name__)
-
-
-class MissingStreamError(KeyError):
-    """The dataset lacks a stream the configured sensors or cameras need."""
-
-    def __str__(self) -> str:
-        return str(self.args[0])
-
-
-class StreamShapeError(ValueError):
-    """A dataset stream whose shape or dtype is not what the configured sensor reads."""
-
-
-@dataclass
-class DatasetSource:
-    """Where the LeRobotDataset lives: a repo id, optionally with a local root (and, for simulated data,
-    the rigs it was simulated with)."""
-
-    repo_id: str
-    root: Path | None = None
-    revision: str | None = None
-    #: simulated data: each sensor's rig (:mod:`omnivla.sensors.rig`); evaluation simulates the same ones
-    rigs: dict[str, dict] | None = None
 
 
 class PipelineDataset(Dataset):
@@ -56,30 +37,6 @@ class PipelineDataset(Dataset):
 
     def __getitem__(self, index: int) -> dict[str, Any]:
         return self.pipeline.transform_sample(self.dataset[index])
-
-
-def check_streams(features: dict, pipeline: SensorPipeline, repo_id: str) -> None:
-    needed = {pipeline.rgb_key: "RGB camera", "observation.state": "state", "action": "action"}
-    needed |= {key: f"sensor '{name}'" for name, key in pipeline.raw_keys.items()}
-    if pipeline.mode == "masked" and getattr(pipeline.segmenter, "labels_key", None):
-        needed[pipeline.segmenter.labels_key] = "oracle segmenter"
-    for key, who in needed.items():
-        if key not in features:
-            raise MissingStreamError(
-                f"dataset '{repo_id}' has no stream '{key}' needed by the {who}; "
-                f"its streams are: {', '.join(sorted(features))}"
-            )
-    if pipeline.mode == "rgb":  # the raw streams are not read
-        return
-    for name, key in pipeline.raw_keys.items():
-        want = pipeline.sensors[name].raw_spec()
-        shape, dtype = tuple(features[key].get("shape") or ()), features[key].get("dtype")
-        if shape != tuple(want.shape) or dtype != want.dtype:
-            raise StreamShapeError(
-                f"dataset '{repo_id}' stream '{key}' is {dtype} {shape}, but sensor '{name}' as configured "
-                f"reads {want.dtype} {tuple(want.shape)} (its raw_spec()): the data was recorded with "
-                f"another rig; configure the sensor that recorded it, or generate the data with this one"
-            )
 
 
 class OmniVLADataModule(L.LightningDataModule):
@@ -113,7 +70,7 @@ class OmniVLADataModule(L.LightningDataModule):
         if self._meta is None:
             from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-            from omnivla.data.precompute import PolicyMetadata, precomputed_matches
+            from omnivla.data.precomputed import PolicyMetadata, precomputed_matches
 
             meta = LeRobotDatasetMetadata(
                 self.source.repo_id, root=self.source.root, revision=self.source.revision

@@ -3,14 +3,27 @@ simulated on first use with the run's sensor rigs, then reused), or the user's o
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from omnivla.data.datamodule import DatasetSource
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.paths import user_path
+from omnivla.registry import DATA_SOURCES
 from omnivla.sensors.rig import simulated_rigs
+
+
+@dataclass
+class DatasetSource:
+    """Where the LeRobotDataset lives: a repo id, optionally with a local root (and, for simulated data,
+    the rigs it was simulated with)."""
+
+    repo_id: str
+    root: Path | None = None
+    revision: str | None = None
+    #: simulated data: each sensor's rig (:mod:`omnivla.sensors.rig`); evaluation simulates the same ones
+    rigs: dict[str, dict] | None = None
 
 
 def sensor_rigs(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> tuple[tuple[str, ...], dict]:
@@ -25,43 +38,55 @@ def sensor_rigs(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> tuple[tu
 
 
 def resolve_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None = None) -> DatasetSource:
-    """The LeRobotDataset to train on; ``sensor_cfg`` (the run's ``sensor`` group) sets the simulated rigs."""
-    kind = data_cfg.kind
-    if kind == "synthetic":
-        from omnivla.sim.tabletop import TASKS
+    """The LeRobotDataset to train on, from the ``data.kind`` registered in ``DATA_SOURCES``;
+    ``sensor_cfg`` (the run's ``sensor`` group) sets the simulated rigs."""
+    return DATA_SOURCES.get(str(data_cfg.kind))(data_cfg, sensor_cfg)
 
-        unknown = [t for t in data_cfg.tasks if t not in TASKS]
-        if unknown:
-            raise ValueError(
-                f"data.tasks: the tabletop has no task {unknown} (its tasks: {', '.join(TASKS)}); data.tasks "
-                f"defaults to the configured sensors' names, so a sensor without a task of its own needs "
-                f"data.tasks=[...] set to the tasks to train on"
-            )
-        sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
-        spec = SyntheticSpec(
-            tasks=tuple(data_cfg.tasks),
-            sensors=sensors,
-            episodes_per_task=data_cfg.episodes_per_task,
-            episode_length=data_cfg.episode_length,
-            image_size=tuple(data_cfg.image_size),
-            fps=data_cfg.fps,
-            seed=data_cfg.seed,
-            sensor_params=rigs,
+
+@DATA_SOURCES.register("synthetic")
+def synthetic_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> DatasetSource:
+    """The embedded tabletop, simulated on first use with the configured rigs."""
+    from omnivla.sim.tabletop import TASKS
+
+    unknown = [t for t in data_cfg.tasks if t not in TASKS]
+    if unknown:
+        raise ValueError(
+            f"data.tasks: the tabletop has no task {unknown} (its tasks: {', '.join(TASKS)}); data.tasks "
+            f"defaults to the configured sensors' names, so a sensor without a task of its own needs "
+            f"data.tasks=[...] set to the tasks to train on"
         )
-        repo_id, root = ensure_synthetic_dataset(spec, user_path(data_cfg.dir, "data.dir"))
-        return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
-    if kind == "mujoco":
-        from dataclasses import replace
+    sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
+    spec = SyntheticSpec(
+        tasks=tuple(data_cfg.tasks),
+        sensors=sensors,
+        episodes_per_task=data_cfg.episodes_per_task,
+        episode_length=data_cfg.episode_length,
+        image_size=tuple(data_cfg.image_size),
+        fps=data_cfg.fps,
+        seed=data_cfg.seed,
+        sensor_params=rigs,
+    )
+    repo_id, root = ensure_synthetic_dataset(spec, user_path(data_cfg.dir, "data.dir"))
+    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
 
-        from omnivla.sim.record import ensure_mujoco_dataset, spec_from_config
 
-        sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
-        spec = replace(spec_from_config(data_cfg), sensors=sensors, sensor_params=rigs)
-        repo_id, root = ensure_mujoco_dataset(spec, user_path(data_cfg.dir, "data.dir"))
-        return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
-    if kind == "lerobot":
-        if not data_cfg.get("repo_id"):
-            raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
-        root = Path(user_path(data_cfg.root, "data.root")) if data_cfg.get("root") else None
-        return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))
-    raise ValueError(f"data.kind must be 'synthetic', 'mujoco' or 'lerobot', got '{kind}'")
+@DATA_SOURCES.register("mujoco")
+def mujoco_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> DatasetSource:
+    """The MuJoCo SO-101 experts' demonstrations, recorded on first use with the configured rigs."""
+    from dataclasses import replace
+
+    from omnivla.sim.record import ensure_mujoco_dataset, spec_from_config
+
+    sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
+    spec = replace(spec_from_config(data_cfg), sensors=sensors, sensor_params=rigs)
+    repo_id, root = ensure_mujoco_dataset(spec, user_path(data_cfg.dir, "data.dir"))
+    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
+
+
+@DATA_SOURCES.register("lerobot")
+def lerobot_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> DatasetSource:
+    """The user's own LeRobotDataset: a hub repo id, or a local copy under ``data.root``."""
+    if not data_cfg.get("repo_id"):
+        raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
+    root = Path(user_path(data_cfg.root, "data.root")) if data_cfg.get("root") else None
+    return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))

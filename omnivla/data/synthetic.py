@@ -7,25 +7,24 @@ generation leaves nothing that a later run would read.
 
 from __future__ import annotations
 
-import fcntl
-import hashlib
-import json
 import logging
-import shutil
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
 from tqdm.auto import tqdm
 
-from omnivla.perception.segmenter import OBJECT_LABELS_KEY
-from omnivla.sensors.rig import build_rig, code_version
+from omnivla.files import write_aside  # noqa: F401  (re-exported)
+from omnivla.sim.datasets import (  # noqa: F401  (re-exported: the simulators' dataset helpers)
+    RGB_KEY,
+    STATE_NAMES,
+    build_sensors,
+    dataset_features,
+    ensure_generated,
+    spec_fingerprint,
+)
 
 log = logging.getLogger(__name__)
-
-RGB_KEY = "observation.images.top"
-STATE_NAMES = ["x", "y", "z", "gripper"]
 
 
 @dataclass(frozen=True)
@@ -50,45 +49,9 @@ class SyntheticSpec:
         return spec_fingerprint(self)
 
 
-def spec_fingerprint(spec) -> str:
-    """Short hash of every field of a generation spec (a dataclass) and of the version of the code that
-    simulates it (sensor plugins and simulator): the dataset folder's name tag."""
-    plugins = [str(spec.sensor_params.get(n, {}).get("plugin", n)) for n in spec.sensors]
-    code = code_version(plugins, spec.simulator_modules)
-    blob = json.dumps({**asdict(spec), "code": code}, sort_keys=True, default=list)
-    return hashlib.sha1(blob.encode()).hexdigest()[:10]
-
-
 def episode_seed(spec: SyntheticSpec, repeat: int, task: str) -> int:
     """Seed of the ``repeat``-th episode of ``task``; episodes are written task-interleaved in this order."""
     return spec.seed * 100_003 + len(spec.tasks) * repeat + spec.tasks.index(task)
-
-
-def dataset_features(
-    sensors: dict,
-    image_size: tuple[int, int],
-    cameras: Sequence[str] = (RGB_KEY,),
-    state_names: Sequence[str] = STATE_NAMES,
-) -> dict[str, dict]:
-    """LeRobotDataset feature spec of a simulator's episodes: cameras, state, action (same names), object
-    labels, raw sensor streams."""
-    h, w = image_size
-    n = len(state_names)
-    features = {
-        key: {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-        for key in cameras
-    }
-    features |= {
-        "observation.state": {"dtype": "float32", "shape": (n,), "names": list(state_names)},
-        "action": {"dtype": "float32", "shape": (n,), "names": list(state_names)},
-        OBJECT_LABELS_KEY: {"dtype": "uint8", "shape": (h, w), "names": ["height", "width"]},
-    }
-    return features | {sensor.raw_key: sensor.raw_spec().feature() for sensor in sensors.values()}
-
-
-def build_sensors(spec) -> dict:
-    """The spec's sensors with their rigs (``sensor_params``)."""
-    return {name: build_rig(name, spec.sensor_params.get(name, {})) for name in spec.sensors}
 
 
 def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
@@ -125,34 +88,3 @@ def ensure_synthetic_dataset(spec: SyntheticSpec, data_dir: str | Path) -> tuple
     return ensure_generated(
         "synthetic_tabletop", spec.fingerprint(), data_dir, lambda tmp, rid: generate(spec, tmp, rid)
     )
-
-
-def ensure_generated(
-    name: str, tag: str, data_dir: str | Path, write: Callable[[Path, str], object]
-) -> tuple[str, Path]:
-    """(repo_id, root) of ``data_dir/<name>_<tag>``, written once by ``write(tmp_root, repo_id)``.
-
-    One writer at a time (DDP ranks and parallel jobs all start here; the others wait, then reuse it); the
-    dataset is written aside and renamed when complete, so an interrupted run leaves nothing a reader uses.
-    """
-    repo_id = f"omnivla/{name}_{tag}"
-    root = Path(data_dir).expanduser().resolve() / f"{name}_{tag}"
-    if (root / "meta" / "info.json").exists():
-        return repo_id, root
-    root.parent.mkdir(parents=True, exist_ok=True)
-    with open(root.with_name(root.name + ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (root / "meta" / "info.json").exists():
-            log.info("generating %s into %s", name, root)
-            write_aside(root, lambda tmp: write(tmp, repo_id))
-    return repo_id, root
-
-
-def write_aside(root: Path, write: Callable[[Path], object]) -> Path:
-    """``write(<root>.partial)``, then rename it to ``root``: readers never see a half-written dataset, and
-    a leftover from an interrupted run is cleared first."""
-    tmp = root.with_name(root.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    write(tmp)
-    tmp.rename(root)
-    return root

@@ -19,6 +19,7 @@ from tqdm.auto import tqdm
 from omnivla.eval.metrics import markdown_table, summarize
 from omnivla.eval.rollout import run_trial
 from omnivla.paths import user_path
+from omnivla.registry import PROMPTERS, SEGMENTERS
 from omnivla.sensors.rig import build_rig, simulated_rigs
 from omnivla.sim.tabletop import TASKS, TabletopSim
 
@@ -84,10 +85,10 @@ def refresh_prompts(policy, period_s: float) -> None:
     """Ask the checkpoint's prompter in a background thread every ``period_s`` during rollouts, as on the
     robot: the control loop never waits for it and uses the last good phrases (stopped by ``policy.close()``)
     """
-    from omnivla_plugins.prompters.refreshing import RefreshingPrompter
-
-    if not isinstance(policy.pipeline.prompter, RefreshingPrompter):
-        policy.pipeline.prompter = RefreshingPrompter(policy.pipeline.prompter, period_s=period_s)
+    if getattr(policy.pipeline.prompter, "registry_name", None) != "refreshing":
+        policy.pipeline.prompter = PROMPTERS.build(
+            "refreshing", inner=policy.pipeline.prompter, period_s=period_s
+        )
 
 
 def check_action_space(policy, sim, sim_name: str) -> None:
@@ -119,9 +120,9 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     if cfg.get("prompt_refresh_s"):
         refresh_prompts(policy, float(cfg.prompt_refresh_s))
     if cfg.get("segment_every") and int(cfg.segment_every) > 1:
-        from omnivla_plugins.segmenters.periodic import PeriodicSegmenter
-
-        policy.pipeline.segmenter = PeriodicSegmenter(policy.pipeline.segmenter, int(cfg.segment_every))
+        policy.pipeline.segmenter = SEGMENTERS.build(
+            "periodic", inner=policy.pipeline.segmenter, period=int(cfg.segment_every)
+        )
     sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"))
     check_action_space(policy, sim, sim_name)
     results = []

@@ -6,8 +6,9 @@ or ``FAILED.txt``. Runs are grouped by ``experiment_name``; inside a group the r
 that differ between runs (representation, backbone, adapt.init, data.episodes_per_task, ...) and the columns
 are the evaluated tasks, so the tables are laid out like the paper's: success rate and task score per task
 with their average (Tables I and II), stage 1 / stage 2 rates per task (Table III). Runs that differ only in
-a seed are averaged. Output: ``report.md``, ``report.json`` and PNG plots drawn with OpenCV (a bar chart per
-experiment; success against a numeric swept value such as ``data.episodes_per_task``, as in Fig. 6).
+a seed are averaged. Output: ``report.md``, ``report.json`` and PNG plots (``omnivla.plots``, matplotlib:
+a bar chart per experiment; success against a numeric swept value such as ``data.episodes_per_task``, as in
+Fig. 6).
 """
 
 from __future__ import annotations
@@ -21,12 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
-import numpy as np
 from omegaconf import OmegaConf
 
 from omnivla.eval.metrics import METRIC_KEYS
-from omnivla.perception.preview import write_png
+from omnivla.plots import save_png, success_bars, success_lines
 
 # Overrides that pick the task (the column) rather than the method (the row).
 TASK_KEYS = frozenset({"sensor", "data.tasks", "data.shift", "eval.task", "eval.shift"})
@@ -487,91 +486,6 @@ PAPER_TABLES = {
     ),
 }
 
-# Plots are drawn with OpenCV, as loss.png is (omnivla.training.plots): no plotting library needed.
-PALETTE = [
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-]  # fmt: skip
-FONT = cv2.FONT_HERSHEY_SIMPLEX
-INK, GRID = (0, 0, 0), (225, 225, 225)
-
-
-def _text(img: np.ndarray, text: str, xy: tuple[int, int], scale: float = 0.4, colour=INK) -> None:
-    cv2.putText(img, text, xy, FONT, scale, colour, 1, cv2.LINE_AA)
-
-
-def _percent_axes(img: np.ndarray, box: tuple[int, int, int, int], title: str) -> None:
-    """Frame, 0-100 % gridlines with labels, title above."""
-    x0, y0, x1, y1 = box
-    for pct in range(0, 101, 25):
-        y = int(round(y1 - pct / 100 * (y1 - y0)))
-        cv2.line(img, (x0, y), (x1, y), GRID, 1)
-        _text(img, f"{pct}%", (max(x0 - 38, 0), y + 4), 0.35)
-    cv2.rectangle(img, (x0, y0), (x1, y1), (150, 150, 150), 1)
-    _text(img, title, (x0, y0 - 8), 0.45)
-
-
-def _legend(img: np.ndarray, labels: Sequence[str], x: int, y: int) -> None:
-    for i, label in enumerate(labels):
-        colour = PALETTE[i % len(PALETTE)]
-        cv2.rectangle(img, (x, y + 16 * i - 8), (x + 10, y + 16 * i + 2), colour, -1)
-        _text(img, label, (x + 16, y + 16 * i + 1), 0.38)
-
-
-def bar_chart(columns: Sequence[str], series: dict[str, Sequence[float | None]], title: str) -> np.ndarray:
-    """Grouped bars: one group per column (task), one bar per series (method), success rate in [0, 1]."""
-    legend_w = 34 + max(cv2.getTextSize(label, FONT, 0.38, 1)[0][0] for label in series)
-    w, h = max(360, 70 + 110 * len(columns) + legend_w), 300
-    img = np.full((h, w, 3), 255, np.uint8)
-    box = (50, 30, w - legend_w - 10, h - 34)
-    _percent_axes(img, box, title)
-    group_w = (box[2] - box[0]) / len(columns)
-    bar_w = 0.8 * group_w / len(series)
-    for j, column in enumerate(columns):
-        left = box[0] + j * group_w + 0.1 * group_w
-        for i, values in enumerate(series.values()):
-            value = values[j]
-            if value is None:
-                continue
-            top = int(round(box[3] - value * (box[3] - box[1])))
-            a = int(round(left + i * bar_w))
-            cv2.rectangle(img, (a, top), (int(round(a + bar_w)) - 1, box[3]), PALETTE[i % len(PALETTE)], -1)
-        _text(img, column, (int(box[0] + j * group_w + 4), box[3] + 16), 0.38)
-    _legend(img, list(series), box[2] + 12, box[1] + 10)
-    return img
-
-
-def line_chart(
-    panels: dict[str, dict[str, list[tuple[float, float]]]], x_label: str, title: str
-) -> np.ndarray:
-    """One panel per task: success rate in [0, 1] against x, one line per series (Fig. 6 style)."""
-    labels = list(dict.fromkeys(label for lines in panels.values() for label in lines))
-    panel_w, h = 360, 300
-    img = np.full((h, panel_w * len(panels), 3), 255, np.uint8)
-    xs = [x for lines in panels.values() for points in lines.values() for x, _ in points]
-    lo, hi = min(xs), max(xs) if max(xs) > min(xs) else min(xs) + 1
-    for p, (task, lines) in enumerate(panels.items()):
-        box = (p * panel_w + 50, 30, p * panel_w + panel_w - 15, h - 70)
-        _percent_axes(img, box, f"{title}: {task}")
-
-        def px(x: float, y: float, box=box) -> tuple[int, int]:
-            u = box[0] + 8 + (x - lo) / (hi - lo) * (box[2] - box[0] - 16)
-            return int(round(u)), int(round(box[3] - y * (box[3] - box[1])))
-
-        for x in sorted(set(xs)):
-            u, _ = px(x, 0)
-            _text(img, f"{x:g}", (u - 6, box[3] + 14), 0.35)
-        _text(img, x_label, (box[0], box[3] + 30), 0.38)
-        for label, points in lines.items():
-            colour = PALETTE[labels.index(label) % len(PALETTE)]
-            pts = [px(x, y) for x, y in sorted(points)]
-            cv2.polylines(img, [np.array(pts, np.int32)], False, colour, 2, cv2.LINE_AA)
-            for pt in pts:
-                cv2.circle(img, pt, 3, colour, -1, cv2.LINE_AA)
-        if p == 0:
-            _legend(img, labels, box[0], box[3] + 48)
-    return img
-
 
 def write_plots(report: dict[str, Any], out_dir: Path) -> dict[str, list[str]]:
     """Per experiment a grouped bar chart of success rates, and success against a numeric swept value."""
@@ -584,9 +498,9 @@ def write_plots(report: dict[str, Any], out_dir: Path) -> dict[str, list[str]]:
         for row in rows:
             cells = [row["cells"].get(t) for t in tasks] + [row["average"]]
             series[row["label"]] = [c["success_rate"] if c and "success_rate" in c else None for c in cells]
-        path = write_png(
+        path = save_png(
+            success_bars([*map(_task_name, tasks), "Average"], series, f"{name}: success rate"),
             out_dir / f"{_safe(name)}_success.png",
-            bar_chart([*map(_task_name, tasks), "Average"], series, f"{name}: success rate"),
         )
         files = [path.name]
         x_key = table["x_key"]
@@ -601,9 +515,9 @@ def write_plots(report: dict[str, Any], out_dir: Path) -> dict[str, list[str]]:
                         point = (float(row["params"][x_key]), cell["success_rate"])
                         lines.setdefault(row_label(others), []).append(point)
             x_label = "demonstrations" if x_key == "data.episodes_per_task" else x_key
-            path = write_png(
+            path = save_png(
+                success_lines(panels, x_label, name),
                 out_dir / f"{_safe(name)}_success_vs_{_safe(x_key.rsplit('.', 1)[-1])}.png",
-                line_chart(panels, x_label, name),
             )
             files.append(path.name)
         written[name] = files

@@ -21,7 +21,7 @@ from omnivla.perception.fallback import EmptyMaskPolicy
 from omnivla.perception.representation import MODES, compose
 from omnivla.perception.roi import FrameMaps, LazyObservation, SensorFrame, compose_masked
 from omnivla.perception.segmenter import ALIGNED_KEY, SENSOR_NAME_KEY, Prompter, Segmenter, check_mask
-from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS
+from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS, build_plugin  # noqa: F401  (re-exported)
 from omnivla.sensors.base import SensorPlugin
 
 IMAGE_KEY_PREFIX = "observation.images."
@@ -47,14 +47,6 @@ def resolved_sensor_config(sensor_cfg, sensors: Mapping[str, SensorPlugin]) -> d
         if hasattr(calibration, "to_dict") and isinstance(spec.get(name), dict):
             spec[name]["calibration"] = calibration.to_dict()
     return spec
-
-
-def build_plugin(registry, option: Mapping[str, Any], where: str):
-    """Build a plugin from a config option ``{plugin: name, **params}``; ``where`` names the config key."""
-    params = dict(option)
-    if "plugin" not in params:
-        raise KeyError(f"config '{where}' has no 'plugin' key naming the {registry.kind} plugin to build")
-    return registry.build(params.pop("plugin"), **params)
 
 
 @dataclass

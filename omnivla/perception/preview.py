@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-_TITLE_H = 18
+TITLE_H = 18
 
 
 def contact_sheet(rows: Sequence[Sequence[np.ndarray]], titles: Sequence[str], scale: int = 3) -> np.ndarray:
@@ -21,7 +21,7 @@ def contact_sheet(rows: Sequence[Sequence[np.ndarray]], titles: Sequence[str], s
     tile_h, tile_w = h * scale, w * scale
     gap = 4
     sheet = np.full(
-        (_TITLE_H + len(rows) * (tile_h + gap), len(titles) * (tile_w + gap), 3), 255, dtype=np.uint8
+        (TITLE_H + len(rows) * (tile_h + gap), len(titles) * (tile_w + gap), 3), 255, dtype=np.uint8
     )
     for c, title in enumerate(titles):
         x = c * (tile_w + gap)
@@ -31,7 +31,7 @@ def contact_sheet(rows: Sequence[Sequence[np.ndarray]], titles: Sequence[str], s
             if image.shape[:2] != (h, w):
                 raise ValueError(f"tile ({r}, {c}) is {image.shape[:2]}, expected {(h, w)}")
             tile = cv2.resize(image, (tile_w, tile_h), interpolation=cv2.INTER_NEAREST)
-            y, x = _TITLE_H + r * (tile_h + gap), c * (tile_w + gap)
+            y, x = TITLE_H + r * (tile_h + gap), c * (tile_w + gap)
             sheet[y : y + tile_h, x : x + tile_w] = tile
     return sheet
 
@@ -42,3 +42,10 @@ def write_png(path: str | Path, rgb: np.ndarray) -> Path:
     if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
         raise OSError(f"could not write {path}")
     return path
+
+
+def pick_frames(total: int, n: int) -> list[int]:
+    """``n`` frame indices spread evenly over the dataset (all of them when it is smaller)."""
+    if n <= 0:
+        raise ValueError(f"--frames must be >= 1, got {n}")
+    return sorted(set(np.linspace(0, total - 1, num=min(n, total)).round().astype(int).tolist()))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import string
 from pathlib import Path
 
-from omnivla.backbones.tiny_assets import write_once
+from omnivla.files import write_once
 
 #: words the tiny tokenizer knows as whole tokens (anything else falls back to letters)
 VOCAB_WORDS = ["drink", "can", "cardboard", "box", "cloth", "object", "cup", "hot", "metal"]

@@ -26,7 +26,7 @@ class SensorMap:
     """
 
     values: np.ndarray
-    unit: Literal["dB", "degC"]
+    unit: str  # any physical unit: "dB", "degC", "m", ...
     kind: Literal["angular", "pixel"]
     azimuth_deg: np.ndarray | None = None
     elevation_deg: np.ndarray | None = None
@@ -62,8 +62,11 @@ class SensorPlugin(ABC):
     """Base class of all sensors. Subclasses register with ``@SENSORS.register("name")``."""
 
     registry_name: ClassVar[str]
-    #: unit of the maps this sensor produces
-    unit: ClassVar[Literal["dB", "degC"]]
+    #: unit of the maps this sensor produces (any physical unit: "dB", "degC", "m", ...)
+    unit: ClassVar[str]
+    #: what a simulator must render for this sensor (``omnivla.sensors.scene`` capabilities, e.g.
+    #: TEMPERATURE_RENDER); a sensor whose ``simulate(scene)`` needs only the scene declares none
+    renders: ClassVar[frozenset[str]] = frozenset()
     #: constructor arguments that change only how frames are read and shown, never ``simulate()`` or the
     #: stored raw frame: a simulated dataset's rig leaves them out (:mod:`omnivla.sensors.rig`)
     view_only: ClassVar[frozenset[str]] = frozenset(
@@ -89,7 +92,8 @@ class SensorPlugin(ABC):
 
     @abstractmethod
     def preprocess(self, raw: np.ndarray) -> SensorMap:
-        """Native raw frame (DESIGN.md formats) -> SensorMap. Never returns NaN from finite garbage."""
+        """Native raw frame (the formats of docs/ARCHITECTURE.md, "Sensors") -> SensorMap. Never returns NaN
+        from finite garbage."""
 
     @abstractmethod
     def calibrate(self, sensor_map: SensorMap, image_hw: tuple[int, int]) -> np.ndarray:

@@ -1,8 +1,8 @@
 """Delay-and-sum beamforming shared by the mmWave radar and the microphone array (paper eq. 1).
 
-Convention (DESIGN.md): the array lies in the x-y plane (x right, y up), boresight +z. A direction at
-azimuth θ, elevation φ is u = (cos φ sin θ, sin φ, cos φ cos θ); element k at (x_k, y_k) sees the phase
-Φ_k = (2π/λ)(x_k cos φ sin θ + y_k sin φ). A plane wave from u therefore reaches element k as
+Convention (paper eq. 1; omnivla.sensors.scene): the array lies in the x-y plane (x right, y up), boresight
++z. A direction at azimuth θ, elevation φ is u = (cos φ sin θ, sin φ, cos φ cos θ); element k at (x_k, y_k)
+sees the phase Φ_k = (2π/λ)(x_k cos φ sin θ + y_k sin φ). A plane wave from u therefore reaches element k as
 x_k ∝ exp(+jΦ_k) (it arrives earlier by p_k·u / c), and the beamformer weights it with exp(-jΦ_k).
 
 Steering matrices depend only on (geometry, grid, wavelength or frequencies), so they are computed once and

@@ -17,6 +17,20 @@ import yaml
 from omnivla.paths import user_path
 
 BOARDS_DIR = Path(__file__).with_name("boards")
+#: the synthetic rig's azimuth-elevation grid (radar and microphone array); a board file may set its own
+SYNTHETIC_GRID = {
+    "az_min_deg": -40.0,
+    "az_max_deg": 40.0,
+    "n_az": 32,
+    "el_min_deg": -40.0,
+    "el_max_deg": 40.0,
+    "n_el": 16,
+}
+
+
+def grid_extent(fields: Mapping[str, Any]) -> list[float]:
+    """(azimuth min, max, elevation min, max) in degrees: what an angular calibration was fitted for."""
+    return [float(fields[k]) for k in ("az_min_deg", "az_max_deg", "el_min_deg", "el_max_deg")]
 
 
 def board_names() -> list[str]:

@@ -52,11 +52,12 @@ def build_rig(name: str, rig: Mapping[str, Any]):
 
 
 def code_version(plugins: Iterable[str], modules: Iterable[str] = ()) -> dict[str, str]:
-    """Hash of the source of each sensor plugin's module and of each simulator module (a package: all its
-    ``.py`` files): a changed ``simulate()`` or scene gives another dataset."""
+    """Hash of the source of each sensor plugin's module (with the project modules it uses) and of each
+    simulator module (a package: all its ``.py`` files): a changed ``simulate()``, forward model or scene
+    gives another dataset."""
     files: dict[str, list[Path]] = {}
     for plugin in sorted(set(plugins)):
-        files[f"sensor:{plugin}"] = [Path(inspect.getfile(SENSORS.get(plugin)))]
+        files[f"sensor:{plugin}"] = _module_files(inspect.getmodule(SENSORS.get(plugin)))
     for name in modules:
         module = importlib.import_module(name)
         path = Path(inspect.getfile(module))
@@ -65,3 +66,14 @@ def code_version(plugins: Iterable[str], modules: Iterable[str] = ()) -> dict[st
         key: hashlib.sha1(b"".join(p.read_bytes() for p in paths)).hexdigest()[:10]
         for key, paths in files.items()
     }
+
+
+def _module_files(module) -> list[Path]:
+    """The module's file and those of the project modules it takes names from (its forward model, e.g.
+    ``omnivla.sensors.fmcw`` for the radar), so a change there is a change of the simulation code."""
+    used = {module.__name__}
+    for value in vars(module).values():
+        source = getattr(value, "__module__", None) if not inspect.ismodule(value) else value.__name__
+        if isinstance(source, str) and source.startswith(("omnivla.", "omnivla_plugins.")):
+            used.add(source)
+    return sorted({Path(inspect.getfile(importlib.import_module(name))) for name in used})

@@ -1,4 +1,4 @@
-"""Named converters from real thermal cameras' native frames to the °C raster of DESIGN.md.
+"""Named converters from real thermal cameras' native frames to the °C raster datasets store.
 
 - ``lepton35_centikelvin``: FLIR Lepton 3.5 radiometric (TLinear on) over PureThermal (UVC Y16), uint16
   centikelvin, 160 x 120 (+ telemetry rows when enabled): °C = v / 100 - 273.15, telemetry rows stripped.

@@ -8,7 +8,7 @@ joint-target actions (degrees, gripper percent), one task string per episode. On
 completes are kept (failures are counted and the next seed is drawn), so the data are demonstrations.
 Options (``key=value``): task (a task, a list ``[thermal,mmwave]`` or ``all`` with pick_place), episodes
 (per task), shift, cameras, image_size, episode_length, fps, seed, sensors, out (default
-``data/so101_<tasks>_<hash>``). ``data=mujoco`` in ``train.py`` generates the same way on first use.
+``data/so101_<hash>``). ``data=mujoco`` in ``train.py`` generates the same way on first use.
 """
 
 from __future__ import annotations
@@ -44,13 +44,13 @@ class MujocoSpec:
     simulator_modules: ClassVar[tuple[str, ...]] = ("omnivla.sim.mujoco", "omnivla.sim.scene")
 
     def fingerprint(self) -> str:
-        from omnivla.data.synthetic import spec_fingerprint
+        from omnivla.sim.datasets import spec_fingerprint
 
         return spec_fingerprint(self)
 
 
 def dataset_features(sim) -> dict[str, dict]:
-    from omnivla.data.synthetic import dataset_features as features
+    from omnivla.sim.datasets import dataset_features as features
     from omnivla.sim.mujoco import so101
     from omnivla.sim.mujoco.env import camera_key
 
@@ -59,7 +59,7 @@ def dataset_features(sim) -> dict[str, dict]:
 
 
 def make_sim(spec: MujocoSpec):
-    from omnivla.data.synthetic import build_sensors
+    from omnivla.sim.datasets import build_sensors
     from omnivla.sim.mujoco.env import MujocoSim
 
     return MujocoSim(
@@ -115,7 +115,7 @@ def record(spec: MujocoSpec, root: Path, repo_id: str) -> dict[str, int]:
 
 def ensure_mujoco_dataset(spec: MujocoSpec, data_dir: str | Path) -> tuple[str, Path]:
     """(repo_id, root) of the demonstrations for ``spec``, recorded on first use and reused after."""
-    from omnivla.data.synthetic import ensure_generated
+    from omnivla.sim.datasets import ensure_generated
 
     return ensure_generated("so101", spec.fingerprint(), data_dir, lambda tmp, rid: record(spec, tmp, rid))
 
@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> Path:
         root = Path(args.out).expanduser().resolve()
         if root.exists():
             raise SystemExit(f"out: {root} exists; choose a new folder (a dataset is never overwritten)")
-        from omnivla.data.synthetic import write_aside
+        from omnivla.files import write_aside
 
         write_aside(root, lambda tmp: record(spec, tmp, f"omnivla/{root.name}"))
     else:

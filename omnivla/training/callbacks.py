@@ -57,8 +57,7 @@ class PreviewImages(L.Callback):
         if not trainer.is_global_zero:
             return
         from omnivla.perception.pipeline import to_uint8_hwc
-        from omnivla.perception.preview import contact_sheet, write_png
-        from omnivla.preview import pick_frames
+        from omnivla.perception.preview import contact_sheet, pick_frames, write_png
 
         dataset = trainer.datamodule.train_set
         keys = list(module.policy.config.image_features)
@@ -78,7 +77,7 @@ class PlotMetrics(L.Callback):
 
     def on_train_end(self, trainer, module) -> None:
         if trainer.is_global_zero and self.csv_path.exists():
-            from omnivla.training.plots import plot_metrics
+            from omnivla.plots import plot_metrics
 
             for logger in trainer.loggers:
                 logger.save()

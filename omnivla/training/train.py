@@ -16,9 +16,8 @@ from omnivla.backbones.base import format_parameter_report, parameter_report
 from omnivla.data.datamodule import OmniVLADataModule
 from omnivla.data.sources import resolve_source
 from omnivla.paths import optional_user_path, user_path
-from omnivla.perception.pipeline import SensorPipeline, build_plugin
-from omnivla.registry import BACKBONES
-from omnivla.training.callbacks import ExportPolicy, PlotMetrics, PreviewImages
+from omnivla.perception.pipeline import SensorPipeline
+from omnivla.registry import BACKBONES, build_plugin
 from omnivla.training.module import OmniVLAModule
 
 log = logging.getLogger(__name__)
@@ -54,6 +53,13 @@ def trainer_kwargs(trainer_cfg: DictConfig) -> dict[str, Any]:
 
         kwargs["strategy"] = instantiate(kwargs["strategy"])
     return kwargs
+
+
+def make_callbacks(cfg: DictConfig) -> list[L.Callback]:
+    """The ``callbacks`` group's entries, each instantiated from its ``_target_`` (null entries skipped)."""
+    from hydra.utils import instantiate
+
+    return [instantiate(node) for node in (cfg.get("callbacks") or {}).values() if node is not None]
 
 
 def make_loggers(cfg: DictConfig, out_dir: Path) -> list:
@@ -169,12 +175,6 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
             parameter_report(module.policy), getattr(module.policy, "parameter_notes", ())
         ),
     )
-    checkpoint = L.pytorch.callbacks.ModelCheckpoint(
-        dirpath=out_dir / "checkpoints",
-        save_last=True,
-        every_n_train_steps=cfg.train.checkpoint_every_n_steps,
-        save_top_k=-1 if cfg.train.get("keep_all_checkpoints") else 1,
-    )
     trainer = L.Trainer(
         **trainer_kwargs(cfg.trainer),
         max_steps=cfg.train.max_steps,
@@ -183,13 +183,7 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         check_val_every_n_epoch=None if cfg.train.get("val_check_interval") else 1,
         log_every_n_steps=cfg.train.log_every_n_steps,
         logger=make_loggers(cfg, out_dir),
-        callbacks=[
-            checkpoint,
-            L.pytorch.callbacks.LearningRateMonitor(logging_interval="step"),
-            ExportPolicy(out_dir / "policy"),
-            PreviewImages(out_dir / "preview.png"),
-            PlotMetrics(out_dir / "csv" / "metrics.csv", out_dir / "loss.png"),
-        ],
+        callbacks=make_callbacks(cfg),
         default_root_dir=str(out_dir),
         enable_progress_bar=True,
     )

@@ -7,10 +7,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from omnivla.perception.pipeline import build_plugin
 from omnivla.perception.refresher import PhraseRefresher
 from omnivla.perception.segmenter import Prompter
-from omnivla.registry import PROMPTERS
+from omnivla.registry import PROMPTERS, build_plugin
 
 
 @PROMPTERS.register("refreshing")

@@ -13,9 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from omnivla.perception.pipeline import build_plugin
 from omnivla.perception.segmenter import SENSOR_NAME_KEY, Segmenter
-from omnivla.registry import SEGMENTERS
+from omnivla.registry import SEGMENTERS, build_plugin
 
 
 @SEGMENTERS.register("periodic")

@@ -25,11 +25,11 @@ from omnivla.sensors.beamforming import (
     half_power_beamwidth,
     rescaled_if_overflowed,
 )
-from omnivla.sensors.boards import layered, load_board, positions_m
+from omnivla.sensors.boards import SYNTHETIC_GRID, grid_extent, layered, load_board, positions_m
 from omnivla.sensors.calibrated import CalibratedSensor, default_calibration_problem
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
-from omnivla.sim.scene import Scene, world_to_array
+from omnivla.sensors.scene import Scene, world_to_array
 
 #: calibration of the synthetic rig (omnivla.sim.scene.angular_calibration of the default mount and grid)
 DEFAULT_CALIBRATION = {"rotation_deg": 0.0, "crop": [0.063, 0.1776, 0.8376, 0.8912]}
@@ -41,12 +41,7 @@ _ARRAY = {
     "n_mics": 6,
     "radius_m": 0.0463,
     "sample_rate": 16000,
-    "az_min_deg": -40.0,
-    "az_max_deg": 40.0,
-    "n_az": 32,
-    "el_min_deg": -40.0,
-    "el_max_deg": 40.0,
-    "n_el": 16,
+    **SYNTHETIC_GRID,
 }
 
 
@@ -129,10 +124,8 @@ class MicArray(CalibratedSensor):
         self.phat = bool(phat)
         self.cmap = make_colormap(vmin, vmax, colormap, nan_color, dynamic_range_db, reference_db)
         self.calibration = load_calibration(calibration, "acoustic")
-        extent = [az_min_deg, az_max_deg, el_min_deg, el_max_deg]
-        default_extent = [_ARRAY[k] for k in ("az_min_deg", "az_max_deg", "el_min_deg", "el_max_deg")]
         self.calibration_problem = default_calibration_problem(
-            "acoustic", calibration, DEFAULT_CALIBRATION, extent, default_extent
+            "acoustic", calibration, DEFAULT_CALIBRATION, grid_extent(p), grid_extent(SYNTHETIC_GRID)
         )
 
         if mic_positions is None:

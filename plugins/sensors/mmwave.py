@@ -33,12 +33,12 @@ from omnivla.sensors.beamforming import (
     narrowband_beamformer,
     rescaled_if_overflowed,
 )
-from omnivla.sensors.boards import layered, load_board, positions_m
+from omnivla.sensors.boards import SYNTHETIC_GRID, grid_extent, layered, load_board, positions_m
 from omnivla.sensors.calibrated import CalibratedSensor, default_calibration_problem
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
 from omnivla.sensors.fmcw import ChirpProfile, Occluder, fmcw_frame
-from omnivla.sim.scene import Scene, world_to_array
+from omnivla.sensors.scene import Scene, world_to_array
 
 log = logging.getLogger(__name__)
 
@@ -58,12 +58,7 @@ _RIG = {
     "tx_positions": None,
     "rx_positions": None,
     "positions_unit": "m",
-    "az_min_deg": -40.0,
-    "az_max_deg": 40.0,
-    "n_az": 32,
-    "el_min_deg": -40.0,
-    "el_max_deg": 40.0,
-    "n_el": 16,
+    **SYNTHETIC_GRID,
 }
 
 
@@ -175,10 +170,8 @@ class MmWaveRadar(CalibratedSensor):
         self.mount_xyz = tuple(float(v) for v in mount_xyz)
         self.cmap = make_colormap(vmin, vmax, colormap, nan_color, dynamic_range_db, reference_db)
         self.calibration = load_calibration(calibration, "mmwave")
-        extent = [p["az_min_deg"], p["az_max_deg"], p["el_min_deg"], p["el_max_deg"]]
-        default_extent = [_RIG["az_min_deg"], _RIG["az_max_deg"], _RIG["el_min_deg"], _RIG["el_max_deg"]]
         self.calibration_problem = default_calibration_problem(
-            "mmwave", calibration, DEFAULT_CALIBRATION, extent, default_extent
+            "mmwave", calibration, DEFAULT_CALIBRATION, grid_extent(p), grid_extent(SYNTHETIC_GRID)
         )
 
         ranges = self.profile.ranges_m

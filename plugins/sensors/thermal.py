@@ -20,9 +20,9 @@ from omnivla.sensors.boards import layered, load_board
 from omnivla.sensors.calibrated import CalibratedSensor
 from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import FixedColormap
+from omnivla.sensors.scene import TEMPERATURE_RENDER, PinholeCamera, Scene, pinhole_table_points
 from omnivla.sensors.thermal_formats import CONVERTERS, celsius_to_lepton35, to_celsius
 from omnivla.sensors.thermal_model import render
-from omnivla.sim.scene import Scene, pinhole_table_points
 
 #: calibration of the synthetic rig (omnivla.sim.scene.pinhole_calibration of the default mount)
 DEFAULT_CALIBRATION = {"rotation_deg": 10.0, "crop": [0.0774, -0.0464, 0.8458, 0.9781]}
@@ -45,6 +45,7 @@ class ThermalCamera(CalibratedSensor):
     """Thermal raster in °C. The mount, FOV, noise and blur parameters feed only ``simulate``."""
 
     unit = "degC"
+    renders = frozenset({TEMPERATURE_RENDER})
 
     def __init__(
         self,
@@ -104,10 +105,14 @@ class ThermalCamera(CalibratedSensor):
         return to_celsius(native, self.input_format, **kw)
 
     def to_storage(self, raw: np.ndarray) -> np.ndarray:
-        """Datasets store the °C raster of DESIGN.md, whatever the camera's native format."""
+        """Datasets store a °C raster, whatever the camera's native format."""
         return self.convert(raw)
 
-    def _to_native(self, celsius: np.ndarray) -> np.ndarray:
+    def pinhole(self) -> PinholeCamera:
+        """The camera a simulator renders temperatures through (:data:`TEMPERATURE_RENDER`)."""
+        return PinholeCamera(self.mount_xyz, self.mount_yaw_deg, self.fov_deg, self.rows, self.cols)
+
+    def native_from_celsius(self, celsius: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`convert` for the forward model (Lepton: centikelvin with zeroed telemetry)."""
         if self.input_format != "lepton35_centikelvin":
             return celsius
@@ -156,4 +161,4 @@ class ThermalCamera(CalibratedSensor):
             netd_c=self.noise_c,
             rng=rng,
         )
-        return self._to_native(celsius)  # what the camera's driver would give
+        return self.native_from_celsius(celsius)  # what the camera's driver would give

@@ -17,9 +17,9 @@ from omnivla.perception.representation import compose, mask_box
 from omnivla.perception.roi import SensorFrame, compose_masked
 from omnivla.perception.segmenter import Segmenter
 from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS
-from omnivla.sensors import calibration as calibration_module
 from omnivla.sensors.base import SensorMap
 from omnivla.sensors.calibration import RotateCropResize, apply_calibration, load_calibration
+from omnivla.sensors.calibration import rotate_crop as calibration_module
 from omnivla.sensors.colormaps import _lut_image, apply_colormap
 
 HW = (120, 160)

@@ -130,3 +130,15 @@ def test_plugin_mount_defaults_match_the_rig() -> None:
     )
     assert (t.rows, t.cols) == (THERMAL_MOUNT["rows"], THERMAL_MOUNT["cols"])
     assert r.mount_xyz == MMWAVE_MOUNT["mount_xyz"] and a.mount_xyz == ACOUSTIC_MOUNT["mount_xyz"]
+
+
+def test_every_calibration_form_meets_the_protocol_and_the_table_names_the_forms():
+    from omnivla.sensors.calibration import FORMS, Calibration, load_calibration
+
+    assert set(FORMS) == {"homography", "projection"}  # anything else is rotate + crop + resize
+    rotate_crop = load_calibration({"rotation_deg": 5.0, "crop": [0, 0, 1, 1]}, "thermal")
+    homography = load_calibration(
+        {"homography": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "sensor_hw": [24, 32], "image_hw": [24, 32]}, "x"
+    )
+    for calibration in (rotate_crop, homography):
+        assert isinstance(calibration, Calibration)

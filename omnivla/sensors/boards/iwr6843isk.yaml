@@ -1,5 +1,5 @@
 # TI IWR6843ISK: 3 TX x 4 RX TDM-MIMO FMCW radar, 60-64 GHz. Antenna positions in wavelengths at the
-# chirp's centre frequency, in the array's x-y plane (x right, y up, boresight +z; DESIGN.md), in raw-axis
+# chirp's centre frequency, in the array's x-y plane (x right, y up, boresight +z; omnivla/sensors/scene.py), in raw-axis
 # order (TX in TDM order). TX1 and TX3 (2 lambda apart) give 8 azimuth virtual elements at lambda/2; TX2
 # sits lambda to the right and lambda/2 *higher* ("the ISK, in which the second antenna is elevated", TI E2E
 # thread 913447; the lambda/2 elevation offset as in TI's IWR6843 EVM guides), giving a 4-element row

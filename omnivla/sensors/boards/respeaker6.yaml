@@ -1,5 +1,5 @@
 # Seeed ReSpeaker 6-mic circular array: radius 46.3 mm, 16 kHz. Mic k (raw column k) at angle 60 k degrees
-# from +x, metres in the array's x-y plane (x right, y up, boresight +z; DESIGN.md).
+# from +x, metres in the array's x-y plane (x right, y up, boresight +z; omnivla/sensors/scene.py).
 kind: microphones
 sample_rate: 16000
 positions_unit: m

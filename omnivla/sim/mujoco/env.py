@@ -24,6 +24,7 @@ import numpy as np
 
 from omnivla.perception.segmenter import OBJECT_LABELS_KEY
 from omnivla.sensors.base import SensorPlugin
+from omnivla.sensors.scene import TEMPERATURE_RENDER, TemperatureCamera
 from omnivla.sensors.thermal_model import render as render_thermal
 from omnivla.sim.mujoco import so101
 from omnivla.sim.mujoco.expert import OutOfReach, plan
@@ -132,17 +133,7 @@ class MujocoEpisode:
         mujoco = import_mujoco()
         self.mujoco, self.sim, self.layout = mujoco, sim, layout
         self.thermal = thermal = _thermal_plugin(sim.sensors)
-        thermal_cam = (
-            None
-            if thermal is None
-            else {
-                "mount_xyz": thermal.mount_xyz,
-                "yaw_deg": thermal.mount_yaw_deg,
-                "fov_deg": thermal.fov_deg,
-                "rows": thermal.rows,
-                "cols": thermal.cols,
-            }
-        )
+        thermal_cam = None if thermal is None else dataclasses.asdict(thermal.pinhole())
         self.model = mujoco.MjModel.from_xml_string(scene_xml(layout, thermal_cam))
         self.data = mujoco.MjData(self.model)
         self.ik = InverseKinematics(self.model, "tcp", so101.ARM_JOINTS)
@@ -326,7 +317,7 @@ class MujocoEpisode:
             netd_c=sensor.noise_c,
             rng=rng,
         )
-        return sensor._to_native(celsius)
+        return sensor.native_from_celsius(celsius)
 
     def frame(self) -> dict[str, np.ndarray]:
         """Dataset keys of this step (raw sensor streams in storage format), without ``action``."""
@@ -400,11 +391,15 @@ def covered_fraction(cloth_xy: np.ndarray, cloth_half: tuple[float, float], phon
     return overlap[0] * overlap[1] / (4 * phone.half[0] * phone.half[1])
 
 
-def _thermal_plugin(sensors: dict[str, SensorPlugin]):
-    """The thermal camera plugin, if any: a plugin with a pinhole mount (rendered by segmentation)."""
-    for s in sensors.values():
-        if all(
-            hasattr(s, a) for a in ("mount_xyz", "mount_yaw_deg", "fov_deg", "rows", "cols", "_to_native")
-        ):
-            return s
-    return None
+def _thermal_plugin(sensors: dict[str, SensorPlugin]) -> TemperatureCamera | None:
+    """The sensor that asks for a temperature render (``TEMPERATURE_RENDER``), if any; one per scene."""
+    found = [s for s in sensors.values() if TEMPERATURE_RENDER in s.renders]
+    if len(found) > 1:
+        raise ValueError(f"sim=mujoco renders one thermal camera; {len(found)} sensors ask for one")
+    if found and not isinstance(found[0], TemperatureCamera):
+        raise TypeError(
+            f"sensor '{found[0].registry_name}' declares {TEMPERATURE_RENDER} but does not implement "
+            "omnivla.sensors.scene.TemperatureCamera (pinhole(), native_from_celsius(), blur_sigma_px, "
+            "noise_c)"
+        )
+    return found[0] if found else None
