@@ -10,7 +10,6 @@ with padding to its input resolution, as lerobot does.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -119,10 +118,9 @@ class OmniVLAPolicy:
         key = tuple(missing)
         present = self._reduced.get(key)
         if present is None:
-            present = dataclasses.replace(
-                self.pipeline, sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing}
+            present = self.pipeline.replaced(
+                sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing}
             )
-            present.fallback = self.pipeline.fallback
             self._reduced[key] = present
         return present
 

@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -193,3 +194,18 @@ def test_compile_model_compiles_the_tiny_pi0_as_lerobot_compiles_the_full_one(as
         assert hasattr(method, "_torchdynamo_orig_callable"), name  # torch.compile's wrapper
     _, plain, _, _ = make_tiny("pi0", SENSORS, assets)
     assert not hasattr(plain.model.forward, "_torchdynamo_orig_callable")
+
+
+def test_a_tiny_smolvla_checkpoint_loads_where_its_vlm_folder_is_missing(assets, tmp_path):
+    """On another machine the tiny VLM folder named in the config is not there: loading writes it (the
+    constructor only constructs) and the weights are the checkpoint's."""
+    import shutil
+
+    _, policy, _, _ = make_tiny("smolvla", SENSORS, assets)
+    policy.save_pretrained(tmp_path / "policy")
+    vlm_folder = policy.config.vlm_model_name
+    shutil.rmtree(vlm_folder)
+    loaded = type(policy).from_pretrained(tmp_path / "policy")
+    for key, value in policy.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[key], value, rtol=0, atol=0, msg=key)
+    assert (Path(vlm_folder) / "config.json").exists()

@@ -147,7 +147,7 @@ def test_a_segmenter_that_does_not_name_its_keys_gets_every_stream(dataset):
         {"plugin": "static"},
         rgb_key="observation.images.top",
     )
-    pipe.segmenter = ReadsAnything()
+    pipe = pipe.replaced(segmenter=ReadsAnything())
     repo_id, root = dataset
     features = LeRobotDataset(repo_id, root=root, episodes=[0]).meta.features
     assert "observation.sensors.mmwave" not in pipe.unused_keys(features)

@@ -194,7 +194,8 @@ def test_wandb_run_is_grouped_and_tagged_by_the_config_choices(tiny_overrides, t
     init = wandb_logger._wandb_init
     assert init["group"] == "pi0-mmwave"
     assert {"backbone:pi0", "sensor:mmwave", "representation:raw", "segmenter:oracle"} <= set(init["tags"])
-    assert init["name"] == "pi0-mmwave-raw" and wandb_logger._offline
+    assert init["name"] == "pi0-mmwave-raw" and init["mode"] == "offline"
+    assert init["config"]["backbone"]["plugin"] == "pi0"  # the run's whole config goes to wandb
 
 
 def test_state_dropout_hides_the_state_of_some_samples_in_training_only():

@@ -77,7 +77,9 @@ class OmniVLADataModule(L.LightningDataModule):
             )
             check_streams(meta.features, self.pipeline, self.source.repo_id)
             # images precomputed for exactly these settings are read, not recomputed (stale ones are ignored)
-            self.pipeline.use_precomputed = precomputed_matches(meta.root, self.pipeline)
+            self.pipeline = self.pipeline.replaced(
+                use_precomputed=precomputed_matches(meta.root, self.pipeline)
+            )
             if self.pipeline.mode == "masked" and not self.pipeline.use_precomputed:
                 self.pipeline.segmenter.preflight()  # an unreachable segmentation model fails now
             self._meta = PolicyMetadata(meta)

@@ -256,9 +256,8 @@ def precompute(
         log.info("resuming: %d of %d episodes already precomputed in %s", len(done), len(episodes), parts_dir)
     reader = FrameReader(dataset)
     n_frames = sum(end - start for start, end in map(reader.episode_range, todo))
-    original = pipeline.prompter
-    prompter = EpisodePhrases(original)
-    pipeline.prompter = prompter
+    prompter = EpisodePhrases(pipeline.prompter)
+    pipeline = pipeline.replaced(prompter=prompter)  # the caller's pipeline is left as it is
     t0 = time.perf_counter()
 
     def publish(tmp: Path) -> None:  # the whole dataset, written aside into <out>.partial
@@ -294,8 +293,6 @@ def precompute(
                 f"same command, it resumes with the episodes not yet in {parts_dir}"
             ) from exc
         raise
-    finally:
-        pipeline.prompter = original
     log.info(
         "precomputed %d frames in %.1fs (%.1f frames/s) into %s",
         n_frames,

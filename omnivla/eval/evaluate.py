@@ -86,9 +86,8 @@ def refresh_prompts(policy, period_s: float) -> None:
     robot: the control loop never waits for it and uses the last good phrases (stopped by ``policy.close()``)
     """
     if getattr(policy.pipeline.prompter, "registry_name", None) != "refreshing":
-        policy.pipeline.prompter = PROMPTERS.build(
-            "refreshing", inner=policy.pipeline.prompter, period_s=period_s
-        )
+        refreshing = PROMPTERS.build("refreshing", inner=policy.pipeline.prompter, period_s=period_s)
+        policy.pipeline = policy.pipeline.replaced(prompter=refreshing)
 
 
 def check_action_space(policy, sim, sim_name: str) -> None:
@@ -120,9 +119,10 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     if cfg.get("prompt_refresh_s"):
         refresh_prompts(policy, float(cfg.prompt_refresh_s))
     if cfg.get("segment_every") and int(cfg.segment_every) > 1:
-        policy.pipeline.segmenter = SEGMENTERS.build(
+        periodic = SEGMENTERS.build(
             "periodic", inner=policy.pipeline.segmenter, period=int(cfg.segment_every)
         )
+        policy.pipeline = policy.pipeline.replaced(segmenter=periodic)
     sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"))
     check_action_space(policy, sim, sim_name)
     results = []

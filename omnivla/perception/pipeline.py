@@ -7,10 +7,11 @@ are the pixels it acts on.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -64,8 +65,12 @@ class Rendered:
     phrases: dict[str, list[str]]
 
 
-@dataclass
+@dataclass(frozen=True)
 class SensorPipeline:
+    """Raw sensor frames -> sensor images for the policy, built once from the config. Immutable: a caller that
+    needs another segmenter, prompter or precomputed-image setting gets a copy (:meth:`replaced`), so no
+    code reconfigures a pipeline another part of the program holds."""
+
     sensors: dict[str, SensorPlugin]
     mode: str
     segmenter: Segmenter
@@ -77,12 +82,19 @@ class SensorPipeline:
     spec: dict | None = None
     #: read ``observation.precomputed.*`` images from samples (set by the data module when they match)
     use_precomputed: bool = False
-    fallback: EmptyMaskPolicy = field(init=False)
+    #: the empty-mask policy and its counts; copies made by :meth:`replaced` share it
+    fallback: EmptyMaskPolicy | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"representation.mode must be one of {MODES}, got '{self.mode}'")
-        self.fallback = EmptyMaskPolicy(self.empty_mask)
+        if self.fallback is None or self.fallback.policy != self.empty_mask:
+            object.__setattr__(self, "fallback", EmptyMaskPolicy(self.empty_mask))
+
+    def replaced(self, **changes: Any) -> SensorPipeline:
+        """A copy with ``changes`` (e.g. ``segmenter=``, ``prompter=``, ``use_precomputed=``); it counts
+        empty-mask fallbacks with the original (one count, one log line per run)."""
+        return dataclasses.replace(self, **changes)
 
     @classmethod
     def from_config(cls, sensor_cfg, representation_cfg, segmenter_cfg, prompter_cfg, rgb_key: str):

@@ -62,25 +62,20 @@ def make_callbacks(cfg: DictConfig) -> list[L.Callback]:
     return [instantiate(node) for node in (cfg.get("callbacks") or {}).values() if node is not None]
 
 
-def make_loggers(cfg: DictConfig, out_dir: Path) -> list:
-    loggers: list = []
-    if cfg.logger.get("csv", True):
-        loggers.append(L.pytorch.loggers.CSVLogger(save_dir=str(out_dir), name="csv", version=""))
-    wandb_cfg = cfg.logger.get("wandb")
-    if wandb_cfg and wandb_cfg.get("enabled", True):
-        from lightning.pytorch.loggers import WandbLogger
+def make_loggers(cfg: DictConfig, out_dir: Path | None = None) -> list:
+    """The ``logger`` group's entries, each instantiated from its ``_target_`` (null entries skipped); a wandb
+    run also gets the whole resolved config. ``out_dir`` is unused (the entries name the run folder)."""
+    from hydra.utils import instantiate
 
-        loggers.append(
-            WandbLogger(
-                project=wandb_cfg.project,
-                name=cfg.get("run_name"),
-                group=wandb_cfg.get("group"),
-                tags=list(wandb_cfg.get("tags") or []),
-                save_dir=str(out_dir),
-                offline=wandb_cfg.get("mode", "offline") == "offline",
-                config=OmegaConf.to_container(cfg, resolve=True),
-            )
-        )
+    loggers = []
+    for node in (cfg.get("logger") or {}).values():
+        if node is None:
+            continue
+        make = instantiate(node, _partial_=True)  # config= below would clash with instantiate's own argument
+        if str(node.get("_target_", "")).endswith("WandbLogger"):
+            loggers.append(make(config=OmegaConf.to_container(cfg, resolve=True)))
+        else:
+            loggers.append(make())
     return loggers
 
 

@@ -177,3 +177,18 @@ def test_fingerprint_tracks_every_pixel_setting():
     assert fp(calibration={"rotation_deg": 3.0, "crop": [0, 0, 1, 1]}) != ref
     assert fp(prompter={"plugin": "static", "phrases": {"thermal": ["mug"]}}) != ref
     assert fp(rep={"mode": "masked", "empty_mask": "raw"}) != ref
+
+
+def test_a_pipeline_is_immutable_and_replaced_gives_a_copy_that_shares_the_counts():
+    import dataclasses
+
+    from omnivla.perception.pipeline import SensorPipeline
+
+    pipe = SensorPipeline.from_config(
+        {"thermal": {"plugin": "thermal"}}, {"mode": "masked"}, {"plugin": "full"}, {"plugin": "static"}, "rgb"
+    )
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        pipe.use_precomputed = True
+    other = pipe.replaced(use_precomputed=True)
+    assert other.use_precomputed and not pipe.use_precomputed
+    assert other.fallback is pipe.fallback and other.sensors is pipe.sensors

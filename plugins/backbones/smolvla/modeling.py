@@ -99,8 +99,6 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
     }
 
     def __init__(self, config: OmniVLASmolVLAConfig, **kwargs) -> None:
-        if config.tiny_vlm is not None:
-            write_tiny_smolvlm(config.vlm_model_name, TinyVLMSpec(**config.tiny_vlm))
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         self.config = config
@@ -110,6 +108,18 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
             vision = self.model.vlm_with_expert.get_vlm_model().vision_model
             init_position_embedding(vision.embeddings.position_embedding)
         self.reset()
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, **kwargs):
+        """lerobot's loader; a tiny checkpoint's VLM folder (config and tokenizer, no weights: the weights are
+        the checkpoint's) is first written where its config names it, e.g. on another machine, so that the
+        constructor only constructs."""
+        if config is None:  # as lerobot's loader: hub arguments and config overrides (e.g. device)
+            overrides = {k: v for k, v in kwargs.items() if k != "strict"}
+            config = PreTrainedConfig.from_pretrained(pretrained_name_or_path, **overrides)
+        if getattr(config, "tiny_vlm", None) is not None:
+            write_tiny_smolvlm(config.vlm_model_name, TinyVLMSpec(**config.tiny_vlm))
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
 
     @property
     def parameter_notes(self) -> list[str]:
