@@ -185,7 +185,11 @@ def test_a_pipeline_is_immutable_and_replaced_gives_a_copy_that_shares_the_count
     from omnivla.perception.pipeline import SensorPipeline
 
     pipe = SensorPipeline.from_config(
-        {"thermal": {"plugin": "thermal"}}, {"mode": "masked"}, {"plugin": "full"}, {"plugin": "static"}, "rgb"
+        {"thermal": {"plugin": "thermal"}},
+        {"mode": "masked"},
+        {"plugin": "full"},
+        {"plugin": "static"},
+        "rgb",
     )
     with pytest.raises(dataclasses.FrozenInstanceError):
         pipe.use_precomputed = True
