@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from omnivla.perception.pipeline import SensorPipeline
-from omnivla.perception.preview import TITLE_H, contact_sheet, pick_frames, write_png  # noqa: F401
+from omnivla.perception.preview import TITLE_H, contact_sheet, pick_frames, write_png
 
 SCALE = 3
 GAP = 4

@@ -185,3 +185,25 @@ def test_frame_reader_reads_frames_by_episode_and_by_index(dataset):
             np.testing.assert_array_equal(by_index[key], value, err_msg=key)
     with pytest.raises(IndexError, match="frame index 999"):
         reader.locate(999)
+
+
+def test_the_streams_a_segmenter_reads_are_required_even_when_it_is_wrapped():
+    from omnivla.data.streams import MissingStreamError, check_streams
+    from omnivla.perception.pipeline import SensorPipeline
+
+    features = {k: {"dtype": "float32", "shape": [4]} for k in ("rgb", "observation.state", "action")}
+    features["observation.sensors.thermal"] = {"dtype": "float32", "shape": [24, 32]}
+    periodic_oracle = {"plugin": "periodic", "inner": {"plugin": "oracle"}, "period": 3}
+    for segmenter, needs_labels in (
+        ({"plugin": "oracle"}, True),
+        (periodic_oracle, True),
+        ({"plugin": "full"}, False),
+    ):
+        pipe = SensorPipeline.from_config(
+            {"thermal": {"plugin": "thermal"}}, {"mode": "masked"}, segmenter, {"plugin": "static"}, "rgb"
+        )
+        if needs_labels:
+            with pytest.raises(MissingStreamError, match=r"observation\.object_labels.*segmenter"):
+                check_streams(features, pipe, "mine")
+        else:
+            check_streams(features, pipe, "mine")

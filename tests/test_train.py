@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from omnivla.data.datamodule import MissingStreamError
+from omnivla.data.streams import MissingStreamError
 from omnivla.registry import SENSORS, UnknownPluginError
 from omnivla.training.train import build, train
 from tests.conftest import compose_config
@@ -190,7 +190,7 @@ def test_wandb_run_is_grouped_and_tagged_by_the_config_choices(tiny_overrides, t
 
     overrides = [o for o in tiny_overrides if o != "logger=csv"]
     cfg = compose_config([*overrides, "sensor=mmwave", "backbone=pi0", "representation=raw"], tmp_path)
-    (wandb_logger,) = [lg for lg in make_loggers(cfg, tmp_path) if isinstance(lg, WandbLogger)]
+    (wandb_logger,) = [lg for lg in make_loggers(cfg) if isinstance(lg, WandbLogger)]
     init = wandb_logger._wandb_init
     assert init["group"] == "pi0-mmwave"
     assert {"backbone:pi0", "sensor:mmwave", "representation:raw", "segmenter:oracle"} <= set(init["tags"])

@@ -15,11 +15,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from omnivla.data.sources import DatasetSource
-from omnivla.data.streams import (  # noqa: F401  (re-exported)
-    MissingStreamError,
-    StreamShapeError,
-    check_streams,
-)
+from omnivla.data.streams import check_streams
 from omnivla.perception.pipeline import SensorPipeline
 
 log = logging.getLogger(__name__)

@@ -30,13 +30,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from omnivla.data.frames import AUTO_COLUMNS, FrameReader
-from omnivla.data.precomputed import (  # noqa: F401  (re-exported)
-    MANIFEST,
-    PolicyMetadata,
-    PrecomputeError,
-    precomputed_matches,
-    read_manifest,
-)
+from omnivla.data.precomputed import MANIFEST, PrecomputeError, read_manifest
 from omnivla.files import write_aside
 from omnivla.perception.pipeline import PRECOMPUTED_PREFIX, SensorPipeline, precomputed_key
 from omnivla.perception.segmenter import Prompter

@@ -20,8 +20,9 @@ class StreamShapeError(ValueError):
 def check_streams(features: dict, pipeline: SensorPipeline, repo_id: str) -> None:
     needed = {pipeline.rgb_key: "RGB camera", "observation.state": "state", "action": "action"}
     needed |= {key: f"sensor '{name}'" for name, key in pipeline.raw_keys.items()}
-    if pipeline.mode == "masked" and getattr(pipeline.segmenter, "labels_key", None):
-        needed[pipeline.segmenter.labels_key] = "oracle segmenter"
+    if pipeline.mode == "masked":  # the streams the segmenter says it reads (the oracle's label maps)
+        segmenter = f"{pipeline.segmenter.registry_name} segmenter"
+        needed |= dict.fromkeys(pipeline.segmenter.observation_keys() or (), segmenter)
     for key, who in needed.items():
         if key not in features:
             raise MissingStreamError(

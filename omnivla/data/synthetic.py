@@ -14,15 +14,7 @@ from typing import ClassVar
 
 from tqdm.auto import tqdm
 
-from omnivla.files import write_aside  # noqa: F401  (re-exported)
-from omnivla.sim.datasets import (  # noqa: F401  (re-exported: the simulators' dataset helpers)
-    RGB_KEY,
-    STATE_NAMES,
-    build_sensors,
-    dataset_features,
-    ensure_generated,
-    spec_fingerprint,
-)
+from omnivla.sim.datasets import build_sensors, dataset_features, ensure_generated, spec_fingerprint
 
 log = logging.getLogger(__name__)
 

@@ -59,7 +59,7 @@ def simulated_sensors(policy) -> dict:
     """The rigs the checkpoint's data was simulated with (``omnivla_pipeline["sim_rigs"]``), else its
     configured sensors' rigs; every other task sensor at its plugin's defaults (the scene needs them all)."""
     spec = policy.policy.config.omnivla_pipeline or {}
-    rigs = spec.get("sim_rigs") or simulated_rigs(spec.get("sensor"), list(TASKS))
+    rigs = spec.get("sim_rigs") or simulated_rigs(spec.get("sensor"), [])
     rigs = {name: {"plugin": name} for name in TASKS} | dict(rigs)
     return {name: build_rig(name, rig) for name, rig in rigs.items()}
 

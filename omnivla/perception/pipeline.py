@@ -22,7 +22,7 @@ from omnivla.perception.fallback import EmptyMaskPolicy
 from omnivla.perception.representation import MODES, compose
 from omnivla.perception.roi import FrameMaps, LazyObservation, SensorFrame, compose_masked
 from omnivla.perception.segmenter import ALIGNED_KEY, SENSOR_NAME_KEY, Prompter, Segmenter, check_mask
-from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS, build_plugin  # noqa: F401  (re-exported)
+from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS, build_plugin
 from omnivla.sensors.base import SensorPlugin
 
 IMAGE_KEY_PREFIX = "observation.images."

@@ -21,6 +21,8 @@ ALIGNED_KEY = "omnivla.aligned"
 
 class Segmenter(ABC):
     registry_name: str
+    #: the dataset keys :meth:`segment` reads (see :meth:`observation_keys`); None: any key may be read
+    reads: frozenset[str] | None = None
 
     @abstractmethod
     def segment(
@@ -46,7 +48,7 @@ class Segmenter(ABC):
     def observation_keys(self) -> frozenset[str] | None:
         """The dataset keys :meth:`segment` reads from ``observation`` (besides those the pipeline adds), so
         a reader may leave the others out; ``None`` (the default) means any key may be read."""
-        return None
+        return self.reads
 
     def preflight(self) -> None:  # noqa: B027 (optional hook)
         """Check, fast, that the segmenter can run (models loadable); model segmenters override it."""

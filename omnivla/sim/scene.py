@@ -12,16 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from omnivla.sensors.scene import (  # noqa: F401  (the contract, re-exported for the simulators)
-    WORKSPACE,
-    Gripper,
-    Scene,
-    SceneObject,
-    Workspace,
-    pinhole_table_points,
-    world_to_angles,
-    world_to_array,
-)
+from omnivla.sensors.scene import WORKSPACE, Workspace, world_to_angles
 
 #: room temperature of both simulators' scenes (°C)
 AMBIENT_C = 24.0

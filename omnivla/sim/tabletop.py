@@ -23,18 +23,8 @@ import cv2
 import numpy as np
 
 from omnivla.sensors.base import SensorPlugin
-from omnivla.sim.scene import (
-    AMBIENT_C,
-    PHONE_TONES_HZ,
-    WORKSPACE,
-    Gripper,
-    Scene,
-    SceneObject,
-    Workspace,
-    choose_hidden,
-    place_apart,
-    step_noise_seed,
-)
+from omnivla.sensors.scene import WORKSPACE, Gripper, Scene, SceneObject, Workspace
+from omnivla.sim.scene import AMBIENT_C, PHONE_TONES_HZ, choose_hidden, place_apart, step_noise_seed
 
 TASKS = ("thermal", "mmwave", "acoustic")
 INSTRUCTIONS = {

@@ -98,17 +98,17 @@ def run(cfg: DictConfig) -> float | None:
     try:
         evaluation = eval_config(cfg, out_dir) if cfg.get("eval") is not None else None
         metrics = train(cfg, out_dir)
-        if _is_global_zero():  # every rank returns the same metrics; one writes them
+        if _is_global_zero():  # ranks share the run folder: one writes metrics.json and evaluates
             (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
-        if evaluation is not None and _is_global_zero():
-            from omnivla.eval.evaluate import evaluate
+            if evaluation is not None:
+                from omnivla.eval.evaluate import evaluate
 
-            log.info("evaluating %s on %s", evaluation.checkpoint, evaluation.task)
-            summary = evaluate(evaluation, out_dir / "eval")
-            scores = eval_metrics(summary)
-            metrics |= scores
-            (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
-            _log_wandb_summary(scores)
+                log.info("evaluating %s on %s", evaluation.checkpoint, evaluation.task)
+                summary = evaluate(evaluation, out_dir / "eval")
+                scores = eval_metrics(summary)
+                metrics |= scores
+                (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+                _log_wandb_summary(scores)
     except BaseException as exc:
         if _is_global_zero():  # ranks share the run folder
             (out_dir / "FAILED.txt").write_text("".join(traceback.format_exception(exc)))

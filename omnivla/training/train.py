@@ -62,9 +62,9 @@ def make_callbacks(cfg: DictConfig) -> list[L.Callback]:
     return [instantiate(node) for node in (cfg.get("callbacks") or {}).values() if node is not None]
 
 
-def make_loggers(cfg: DictConfig, out_dir: Path | None = None) -> list:
+def make_loggers(cfg: DictConfig) -> list:
     """The ``logger`` group's entries, each instantiated from its ``_target_`` (null entries skipped); a wandb
-    run also gets the whole resolved config. ``out_dir`` is unused (the entries name the run folder)."""
+    run also gets the whole resolved config."""
     from hydra.utils import instantiate
 
     loggers = []
@@ -177,7 +177,7 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         val_check_interval=cfg.train.get("val_check_interval"),
         check_val_every_n_epoch=None if cfg.train.get("val_check_interval") else 1,
         log_every_n_steps=cfg.train.log_every_n_steps,
-        logger=make_loggers(cfg, out_dir),
+        logger=make_loggers(cfg),
         callbacks=make_callbacks(cfg),
         default_root_dir=str(out_dir),
         enable_progress_bar=True,

@@ -68,6 +68,8 @@ def resolve_model(name_or_path: str, what: str, option: str) -> str:
 class GroundedSAM2Segmenter(Segmenter):
     """Phrases -> boxes (Grounding DINO) -> masks (SAM 2); union of up to ``max_objects`` objects."""
 
+    reads = frozenset()  # the RGB frame and the phrases only
+
     def __init__(
         self,
         detector: str = "tiny",
@@ -273,9 +275,6 @@ class GroundedSAM2Segmenter(Segmenter):
         for p, m in objects:
             out[p] |= m
         return {p: mask_ops.dilate(m, self.dilate_px) for p, m in out.items()}
-
-    def observation_keys(self) -> frozenset[str]:
-        return frozenset()  # the RGB frame and the phrases only
 
     def segment(self, rgb, phrases, observation: Mapping[str, Any] | None = None) -> np.ndarray:
         return self.segment_batch([rgb], [phrases], [observation])[0]

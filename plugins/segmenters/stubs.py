@@ -39,8 +39,7 @@ class OracleSegmenter(Segmenter):
 class FullSegmenter(Segmenter):
     """Masks the whole frame: the sensor image replaces RGB everywhere (an upper bound on overlay)."""
 
-    def observation_keys(self) -> frozenset[str]:
-        return frozenset()  # only what the pipeline adds (sensor name, calibrated map)
+    reads = frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def segment(self, rgb, phrases, observation=None) -> np.ndarray:
         return np.ones(rgb.shape[:2], dtype=bool)
@@ -53,6 +52,8 @@ class BoxesSegmenter(Segmenter):
     ``boxes`` is one list for every sensor or ``{sensor: list}``; a fixed workspace region for a static
     scene, and a sanity check of calibration without any model.
     """
+
+    reads = frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def __init__(
         self,
@@ -69,9 +70,6 @@ class BoxesSegmenter(Segmenter):
                 mask_ops.box_mask(group, (100, 100), fractions=False)  # shape checks only
             except ValueError as exc:
                 raise ValueError(f"segmenter.boxes ({name}): {exc}") from None
-
-    def observation_keys(self) -> frozenset[str]:
-        return frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def segment(self, rgb, phrases, observation=None) -> np.ndarray:
         boxes = self.boxes
@@ -93,6 +91,8 @@ class SensorThresholdSegmenter(Segmenter):
     microphone array. Pixels outside the sensor's field of view (NaN) are never masked.
     """
 
+    reads = frozenset()  # only what the pipeline adds (sensor name, calibrated map)
+
     def __init__(
         self,
         thresholds: Mapping[str, float],
@@ -104,9 +104,6 @@ class SensorThresholdSegmenter(Segmenter):
         self.above = bool(above)
         self.min_region_px = int(min_region_px)
         self.dilate_px = int(dilate_px)
-
-    def observation_keys(self) -> frozenset[str]:
-        return frozenset()  # only what the pipeline adds (sensor name, calibrated map)
 
     def segment(self, rgb, phrases, observation=None) -> np.ndarray:
         observation = observation or {}

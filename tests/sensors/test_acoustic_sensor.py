@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from omnivla.registry import SENSORS
-from omnivla.sim.scene import Gripper, Scene, SceneObject, world_to_angles
+from omnivla.sensors.scene import Gripper, Scene, SceneObject, world_to_angles
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import pytest
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.beamforming import SPEED_OF_LIGHT
-from omnivla.sim.scene import Gripper, Scene, SceneObject, world_to_angles, world_to_array
+from omnivla.sensors.scene import Gripper, Scene, SceneObject, world_to_angles, world_to_array
 
 
 @pytest.fixture(scope="module")

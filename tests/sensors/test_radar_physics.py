@@ -7,7 +7,7 @@ import pytest
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.fmcw import Occluder, fmcw_frame
-from omnivla.sim.scene import Gripper, Scene, SceneObject, world_to_angles
+from omnivla.sensors.scene import Gripper, Scene, SceneObject, world_to_angles
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 import numpy as np
 
 from omnivla.registry import SENSORS
-from omnivla.sim.scene import Gripper, Scene
+from omnivla.sensors.scene import Gripper, Scene
 
 
 def empty_scene(ambient_c: float = 24.0) -> Scene:

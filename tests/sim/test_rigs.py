@@ -9,8 +9,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from omnivla.data.datamodule import StreamShapeError, check_streams
 from omnivla.data.sources import sensor_rigs
+from omnivla.data.streams import StreamShapeError, check_streams
 from omnivla.data.synthetic import SyntheticSpec, build_sensors
 from omnivla.perception.pipeline import SensorPipeline
 from omnivla.registry import SENSORS

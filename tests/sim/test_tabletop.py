@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from omnivla.registry import SENSORS
-from omnivla.sim.scene import Scene
+from omnivla.sensors.scene import Scene
 from omnivla.sim.tabletop import LABELS_KEY, RGB_KEY, TASKS, TabletopSim
 
 HW = (64, 64)

@@ -24,7 +24,14 @@ import numpy as np
 
 from omnivla.perception.segmenter import OBJECT_LABELS_KEY
 from omnivla.sensors.base import SensorPlugin
-from omnivla.sensors.scene import TEMPERATURE_RENDER, TemperatureCamera
+from omnivla.sensors.scene import (
+    TEMPERATURE_RENDER,
+    WORKSPACE,
+    Gripper,
+    Scene,
+    SceneObject,
+    TemperatureCamera,
+)
 from omnivla.sensors.thermal_model import render as render_thermal
 from omnivla.sim.mujoco import so101
 from omnivla.sim.mujoco.expert import OutOfReach, plan
@@ -38,7 +45,7 @@ from omnivla.sim.mujoco.scenes import (
     make_layout,
     scene_xml,
 )
-from omnivla.sim.scene import AMBIENT_C, WORKSPACE, Gripper, Scene, SceneObject, step_noise_seed
+from omnivla.sim.scene import AMBIENT_C, step_noise_seed
 from omnivla.sim.tabletop import Episode
 
 CAMERAS = ("top", "front", "wrist")
