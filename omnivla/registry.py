@@ -98,7 +98,8 @@ def _import_package_tree(package_name: str) -> None:
     """Import a plugin package, its kind packages and each plugin in them (a module or a package).
 
     Dropping ``plugins/sensors/lidar.py`` is enough to register it. A plugin package's own submodules
-    (e.g. ``backbones/smolvla/modeling.py``) are not imported here, so heavy code loads only when used.
+    (e.g. ``backbones/smolvla/modeling_omnivla_smolvla.py``) are not imported here, so heavy code loads only
+    when used.
     """
     package = importlib.import_module(package_name)
     for kind in pkgutil.iter_modules(getattr(package, "__path__", []), prefix=f"{package_name}."):

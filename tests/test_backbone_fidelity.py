@@ -230,7 +230,7 @@ def test_lerobots_own_factory_loads_an_omnivla_checkpoint(assets, tmp_path):
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class
 
-    from omnivla_plugins.backbones.smolvla.modeling import OmniVLASmolVLAPolicy
+    from omnivla_plugins.backbones.smolvla.modeling_omnivla_smolvla import OmniVLASmolVLAPolicy
 
     _, trained, _, _ = make_tiny("smolvla", [THERMAL], assets)
     trained.save_pretrained(tmp_path / "omni")
@@ -290,7 +290,7 @@ def test_pi0_checkpoint_whose_tokenizer_is_missing_fails_in_preflight(assets, tm
 
 def test_masked_flow_loss_ignores_padded_steps_and_counts_real_ones():
     """The loss mask itself, on per-step losses (no replacement of padded targets in between)."""
-    from omnivla_plugins.backbones.pi0.modeling import masked_flow_loss
+    from omnivla_plugins.backbones.pi0.modeling_omnivla_pi0 import masked_flow_loss
 
     torch.manual_seed(0)
     losses = torch.rand(3, 5, 2)

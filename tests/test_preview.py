@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from omnivla.perception.preview import contact_sheet
+from omnivla.preview import contact_sheet
 
 
 def test_contact_sheet_places_each_tile_in_its_cell():

@@ -57,7 +57,7 @@ class PreviewImages(L.Callback):
         if not trainer.is_global_zero:
             return
         from omnivla.perception.pipeline import to_uint8_hwc
-        from omnivla.perception.preview import contact_sheet, pick_frames, write_png
+        from omnivla.preview import contact_sheet, pick_frames, write_png
 
         dataset = trainer.datamodule.train_set
         keys = list(module.policy.config.image_features)

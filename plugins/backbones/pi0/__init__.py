@@ -1,4 +1,6 @@
-"""Pi0 backbone plugin (registration and config only; the lerobot model lives in ``.modeling``).
+"""Pi0 backbone plugin: registration and build settings. Config, model and processors follow lerobot's
+layout, ``configuration_omnivla_pi0``, ``modeling_omnivla_pi0`` and
+``processor_omnivla_pi0``, so lerobot finds the policy class and processors by its naming convention.
 
 Importing this package is cheap: lerobot's Pi0 is imported when a policy is first built or loaded.
 """
@@ -65,7 +67,7 @@ class Pi0Backbone(BackbonePlugin):
         )
 
     def config_class(self) -> type:
-        from .modeling import OmniVLAPi0Config
+        from .configuration_omnivla_pi0 import OmniVLAPi0Config
 
         return OmniVLAPi0Config
 
@@ -89,11 +91,11 @@ class Pi0Backbone(BackbonePlugin):
         return {"tokenizer_name": tokenizer}
 
     def policy_class(self) -> type:
-        from .modeling import OmniVLAPi0Policy
+        from .modeling_omnivla_pi0 import OmniVLAPi0Policy
 
         return OmniVLAPi0Policy
 
     def make_processors(self, config, dataset_stats):
-        from .modeling import make_omnivla_pi0_processors
+        from .processor_omnivla_pi0 import make_omnivla_pi0_pre_post_processors
 
-        return make_omnivla_pi0_processors(config, dataset_stats=dataset_stats)
+        return make_omnivla_pi0_pre_post_processors(config, dataset_stats=dataset_stats)

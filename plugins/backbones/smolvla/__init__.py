@@ -1,4 +1,7 @@
-"""SmolVLA backbone plugin (registration and config only; the lerobot model lives in ``.modeling``).
+"""SmolVLA backbone plugin: registration and build settings. Config, model and processors follow lerobot's
+layout, ``configuration_omnivla_smolvla``,
+``modeling_omnivla_smolvla`` and ``processor_omnivla_smolvla``, so lerobot finds the policy class and
+processors by its naming convention.
 
 Importing this package is cheap: lerobot's SmolVLA is imported when a policy is first built or loaded.
 """
@@ -36,7 +39,7 @@ class SmolVLABackbone(BackbonePlugin):
                 resolve_pretrained(self.vlm_model_name, "SmolVLM")
 
     def config_class(self) -> type:
-        from .modeling import OmniVLASmolVLAConfig
+        from .configuration_omnivla_smolvla import OmniVLASmolVLAConfig
 
         return OmniVLASmolVLAConfig
 
@@ -63,14 +66,14 @@ class SmolVLABackbone(BackbonePlugin):
         return {"vlm_model_name": vlm, "load_vlm_weights": True}
 
     def policy_class(self) -> type:
-        from .modeling import OmniVLASmolVLAPolicy
+        from .modeling_omnivla_smolvla import OmniVLASmolVLAPolicy
 
         return OmniVLASmolVLAPolicy
 
     def make_processors(self, config, dataset_stats):
-        from lerobot.policies.smolvla.processor_smolvla import make_smolvla_pre_post_processors
+        from .processor_omnivla_smolvla import make_omnivla_smolvla_pre_post_processors
 
-        return make_smolvla_pre_post_processors(config, dataset_stats=dataset_stats)
+        return make_omnivla_smolvla_pre_post_processors(config, dataset_stats=dataset_stats)
 
 
 def _spec_tag(spec: TinyVLMSpec) -> str:

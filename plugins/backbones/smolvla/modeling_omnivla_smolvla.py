@@ -7,40 +7,16 @@ SmolVLA, so checkpoints are lerobot-format and the action expert is untouched.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
 import torch
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
 
 from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
 from omnivla.backbones.tiny_init import init_position_embedding
 from omnivla_plugins.backbones.smolvla import POLICY_TYPE
-
-
-@PreTrainedConfig.register_subclass(POLICY_TYPE)
-@dataclass
-class OmniVLASmolVLAConfig(SmolVLAConfig):
-    """SmolVLA config plus the sensor image keys and the sensor pipeline that produced them."""
-
-    # Image keys (subset of input_features) that are sensor images; each gets its own projector.
-    sensor_image_keys: list[str] = field(default_factory=list)
-    # The whole sensor pipeline's config (sensors, calibration, colormaps, representation, segmenter).
-    omnivla_pipeline: dict[str, Any] = field(default_factory=dict)
-    # Sizes of a tiny random VLM to (re)build offline at vlm_model_name; None for a real VLM.
-    tiny_vlm: dict[str, int] | None = None
-    # The paper freezes only the vision encoder; lerobot's SmolVLA default freezes the whole VLM.
-    freeze_vision_encoder: bool = True
-    train_expert_only: bool = False
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.prefix_length > 0:
-            raise ValueError(f"{POLICY_TYPE} does not support prefix_length > 0 (prefix padding)")
+from omnivla_plugins.backbones.smolvla.configuration_omnivla_smolvla import OmniVLASmolVLAConfig
 
 
 class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
@@ -99,6 +75,9 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
     }
 
     def __init__(self, config: OmniVLASmolVLAConfig, **kwargs) -> None:
+        """SmolVLAPolicy.__init__'s steps with the OmniVLA model in place of lerobot's VLAFlowMatching, which
+        the parent constructor would build first only to be thrown away (tests/test_lerobot_layout.py fails
+        when lerobot adds a step)."""
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         self.config = config

@@ -6,23 +6,13 @@ lerobot's module globals are never touched. With ``pretrained`` set, real weight
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 import torch
 from lerobot.configs.policies import PreTrainedConfig
-from lerobot.policies.pi0.configuration_pi0 import PI0Config
 from lerobot.policies.pi0.modeling_pi0 import PaliGemmaWithExpertModel, PI0Policy, PI0Pytorch
-from lerobot.policies.pi0.processor_pi0 import Pi0NewLineProcessor
 from lerobot.policies.pi_gemma import PaliGemmaForConditionalGenerationWithPiGemma, PiGemmaForCausalLM
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.processor import (
-    AbsoluteActionsProcessorStep,
-    RelativeActionsProcessorStep,
-    TokenizerProcessorStep,
-    make_default_policy_processor_steps,
-    make_policy_processor_pipelines,
-)
 from safetensors.torch import load_file
 from torch import nn
 from transformers import CONFIG_MAPPING
@@ -30,22 +20,8 @@ from transformers.utils import cached_file
 
 from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
 from omnivla.backbones.tiny_init import init_position_embedding
-from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, POLICY_TYPE, TinyPi0Spec
-
-
-@PreTrainedConfig.register_subclass(POLICY_TYPE)
-@dataclass
-class OmniVLAPi0Config(PI0Config):
-    """Pi0 config plus the sensor image keys, the sensor pipeline and an optional tiny architecture."""
-
-    sensor_image_keys: list[str] = field(default_factory=list)
-    omnivla_pipeline: dict[str, Any] = field(default_factory=dict)
-    tiny_gemma: dict[str, int] | None = None
-    tokenizer_name: str = PALIGEMMA_TOKENIZER
-    # The paper freezes the vision encoder (lerobot's Pi0 default leaves it trainable).
-    freeze_vision_encoder: bool = True
-    # lerobot 0.6.1's Pi0 loss averages over padded steps past the episode end; mask them (False: lerobot's).
-    mask_padded_actions: bool = True
+from omnivla_plugins.backbones.pi0 import POLICY_TYPE, TinyPi0Spec
+from omnivla_plugins.backbones.pi0.configuration_omnivla_pi0 import OmniVLAPi0Config
 
 
 class TinyPaliGemmaWithExpert(PaliGemmaWithExpertModel):
@@ -219,6 +195,9 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
     }
 
     def __init__(self, config: OmniVLAPi0Config, **kwargs) -> None:
+        """PI0Policy.__init__'s steps with the OmniVLA model in place of lerobot's PI0Pytorch (full PaliGemma
+        size), which the parent constructor would build first only to be thrown away
+        (tests/test_lerobot_layout.py fails when lerobot adds a step)."""
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         self.config = config
@@ -277,33 +256,3 @@ class OmniVLAPi0Policy(SensorProjectorPolicy, PI0Policy):
         policy.to(config.device)
         policy.eval()
         return policy
-
-
-def make_omnivla_pi0_processors(config: OmniVLAPi0Config, dataset_stats=None):
-    """lerobot's Pi0 processors with the tokenizer taken from ``config.tokenizer_name``."""
-    relative = RelativeActionsProcessorStep(
-        enabled=config.use_relative_actions,
-        exclude_joints=list(config.relative_exclude_joints or []),
-        action_names=config.action_feature_names,
-    )
-    steps = make_default_policy_processor_steps(config, dataset_stats)
-    input_steps = [
-        steps.rename_observations,
-        steps.add_batch_dim,
-        Pi0NewLineProcessor(),
-        TokenizerProcessorStep(
-            tokenizer_name=config.tokenizer_name,
-            max_length=config.tokenizer_max_length,
-            padding_side="right",
-            padding="max_length",
-        ),
-        steps.to_device,
-        relative,
-        steps.normalize,
-    ]
-    output_steps = [
-        steps.unnormalize,
-        AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative),
-        steps.to_cpu,
-    ]
-    return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)

@@ -1,0 +1,35 @@
+"""OmniVLA-SmolVLA config: lerobot's SmolVLAConfig plus the sensor image keys and the sensor pipeline that
+produced them. lerobot finds the policy class (``modeling_omnivla_smolvla.OmniVLASmolVLAPolicy``) and the
+processor factory (``processor_omnivla_smolvla.make_omnivla_smolvla_pre_post_processors``) from this module's
+name, as for its own policies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+
+from omnivla_plugins.backbones.smolvla import POLICY_TYPE
+
+
+@PreTrainedConfig.register_subclass(POLICY_TYPE)
+@dataclass
+class OmniVLASmolVLAConfig(SmolVLAConfig):
+    """SmolVLA config plus the sensor image keys and the sensor pipeline that produced them."""
+
+    # Image keys (subset of input_features) that are sensor images; each gets its own projector.
+    sensor_image_keys: list[str] = field(default_factory=list)
+    # The whole sensor pipeline's config (sensors, calibration, colormaps, representation, segmenter).
+    omnivla_pipeline: dict[str, Any] = field(default_factory=dict)
+    # Sizes of a tiny random VLM to (re)build offline at vlm_model_name; None for a real VLM.
+    tiny_vlm: dict[str, int] | None = None
+    # The paper freezes only the vision encoder; lerobot's SmolVLA default freezes the whole VLM.
+    freeze_vision_encoder: bool = True
+    train_expert_only: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.prefix_length > 0:
+            raise ValueError(f"{POLICY_TYPE} does not support prefix_length > 0 (prefix padding)")
