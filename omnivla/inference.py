@@ -19,7 +19,8 @@ import torch
 
 from omnivla.backbones.base import SensorMismatchError
 from omnivla.backbones.loading import load_policy
-from omnivla.perception.pipeline import IMAGE_KEY_PREFIX, SensorPipeline, to_float_chw
+from omnivla.perception.pipeline import IMAGE_KEY_PREFIX, SensorPipeline
+from omnivla.perception.samples import to_float_chw
 from omnivla.sensors.base import RAW_KEY_PREFIX
 
 MissingSensor = Literal["error", "blank"]
@@ -50,14 +51,18 @@ class OmniVLAPolicy:
         #: checkpoint does not use are ignored
         self.last_flags: dict[str, list[str]] = {}
         self.last_images: dict[str, np.ndarray] = {}
-        #: the pipeline without the missing sensors, per tuple of missing sensors (missing_sensor="blank")
-        self._reduced: dict[tuple[str, ...], SensorPipeline] = {}
-        self._reduced_of: SensorPipeline | None = None
 
     @classmethod
     def from_pretrained(
-        cls, folder: str | Path, device: str | None = None, missing_sensor: MissingSensor = "error"
+        cls,
+        folder: str | Path,
+        device: str | None = None,
+        missing_sensor: MissingSensor = "error",
+        prompt_refresh_s: float | None = None,
+        segment_every: int = 1,
     ) -> OmniVLAPolicy:
+        """The checkpoint's policy and sensor pipeline; ``prompt_refresh_s`` and ``segment_every`` set how the
+        pipeline runs on a robot (:meth:`SensorPipeline.from_config`)."""
         policy, pre, post = load_policy(folder, device=device)
         spec = policy.config.omnivla_pipeline
         if not spec or "sensor" not in spec:
@@ -68,6 +73,8 @@ class OmniVLAPolicy:
             spec["segmenter"],
             spec["prompter"],
             rgb_key=spec["rgb_key"],
+            prompt_refresh_s=prompt_refresh_s,
+            segment_every=segment_every,
         )
         return cls(policy, pre, post, pipeline, missing_sensor=missing_sensor)
 
@@ -100,30 +107,6 @@ class OmniVLAPolicy:
         }
         return raw, missing
 
-    def _images(self, rgb: np.ndarray, raw: dict, missing: list[str], task: str, observation) -> dict:
-        if not missing:
-            return self.pipeline.images(rgb, raw, task, observation)
-        present = self._without(missing)
-        images = present.images(rgb, raw, task, observation) if present.sensors else {}
-        for name in missing:  # blank: nothing measured, so nothing overlaid (masked) / no signal (raw)
-            images[name] = rgb.copy() if self.pipeline.mode == "masked" else np.zeros_like(rgb)
-        return images
-
-    def _without(self, missing: list[str]) -> SensorPipeline:
-        """The pipeline without the ``missing`` sensors, built once per set of missing sensors; it keeps
-        empty_mask and the rest of the checkpoint's settings, and counts fallbacks in the pipeline's own
-        :class:`EmptyMaskPolicy` (counts accumulate, a fallback is logged once, not on every step)."""
-        if self._reduced_of is not self.pipeline:  # the pipeline was replaced: derive from the new one
-            self._reduced, self._reduced_of = {}, self.pipeline
-        key = tuple(missing)
-        present = self._reduced.get(key)
-        if present is None:
-            present = self.pipeline.replaced(
-                sensors={k: v for k, v in self.pipeline.sensors.items() if k not in missing}
-            )
-            self._reduced[key] = present
-        return present
-
     def _batch(self, observation: Mapping[str, Any]) -> dict[str, Any]:
         rgb_key = self.pipeline.rgb_key
         for key in (rgb_key, "observation.state", "task"):
@@ -133,7 +116,7 @@ class OmniVLAPolicy:
         raw, missing = self._raw_frames(observation)
         self.last_flags = {"blank_sensors": missing} if missing else {}
         task = str(observation["task"])
-        images = self._images(rgb, raw, missing, task, observation) if self.pipeline.mode != "rgb" else {}
+        images = self.pipeline.images(rgb, raw, task, observation)  # a missing sensor's image is blank
         self.last_images = images  # what the policy saw besides the cameras (videos, debugging)
         batch: dict[str, Any] = {"task": [task]}
         for key in self.camera_keys:

@@ -101,6 +101,7 @@ def test_concurrent_first_use_generates_once(tmp_path):
 @pytest.mark.parametrize(("mode", "segmenter"), [("rgb", "full"), ("raw", "full"), ("masked", "oracle")])
 def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dataset, mode, segmenter):
     from omnivla.perception.pipeline import SensorPipeline
+    from omnivla.perception.samples import SampleTransform
 
     repo_id, root = dataset
     pipe = SensorPipeline.from_config(
@@ -110,8 +111,9 @@ def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dat
         {"plugin": "static"},
         rgb_key="observation.images.top",
     )
+    transform = SampleTransform.assemble(pipe)
     source = LeRobotDataset(repo_id, root=root, episodes=[0, 1])
-    unused = pipe.unused_keys(source.meta.features)
+    unused = transform.unused_keys(source.meta.features)
     kept = [c for c in source.hf_dataset.column_names if c not in unused]
     full, fast = ChunkedFrames(source, CHUNK), ChunkedFrames(source, CHUNK, columns=kept, memory_mb=64)
     assert fast.in_memory
@@ -121,7 +123,7 @@ def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dat
     assert ("observation.object_labels" in read) == (mode == "masked")
     assert "observation.sensors.mmwave" not in read
     for i in (0, 11, 12, 23):
-        want, got = pipe.transform_sample(full[i]), pipe.transform_sample(fast[i])
+        want, got = transform(full[i]), transform(fast[i])
         assert list(got) == list(want)
         for key, value in want.items():
             if isinstance(value, torch.Tensor):
@@ -131,7 +133,10 @@ def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dat
 
 
 def test_a_segmenter_that_does_not_name_its_keys_gets_every_stream(dataset):
+    import dataclasses
+
     from omnivla.perception.pipeline import SensorPipeline
+    from omnivla.perception.samples import SampleTransform
     from omnivla.perception.segmenter import Segmenter
 
     class ReadsAnything(Segmenter):
@@ -147,10 +152,10 @@ def test_a_segmenter_that_does_not_name_its_keys_gets_every_stream(dataset):
         {"plugin": "static"},
         rgb_key="observation.images.top",
     )
-    pipe = pipe.replaced(segmenter=ReadsAnything())
+    pipe = dataclasses.replace(pipe, segmenter=ReadsAnything())
     repo_id, root = dataset
     features = LeRobotDataset(repo_id, root=root, episodes=[0]).meta.features
-    assert "observation.sensors.mmwave" not in pipe.unused_keys(features)
+    assert "observation.sensors.mmwave" not in SampleTransform.assemble(pipe).unused_keys(features)
 
 
 def test_in_memory_frames_fall_back_to_arrow_when_they_do_not_fit(dataset):

@@ -161,12 +161,13 @@ def test_evaluate_py_runs_from_the_command_line(checkpoint, tmp_path):
 def test_evaluate_refreshes_prompts_in_the_background_then_stops(checkpoint, tmp_path, monkeypatch):
     """prompt_refresh_s: the rollouts' phrases come from a background thread that evaluation shuts down."""
     from omnivla.eval import evaluate as ev
+    from omnivla.inference import OmniVLAPolicy
 
     wrappers, threads = [], []
-    real_refresh = ev.refresh_prompts
+    real_load = OmniVLAPolicy.from_pretrained
 
-    def spy(policy, period_s):
-        real_refresh(policy, period_s)
+    def spy(*args, **kwargs):
+        policy = real_load(*args, **kwargs)
         wrappers.append(policy.pipeline.prompter)
         real_start = policy.pipeline.prompter.refresher.start
 
@@ -175,8 +176,9 @@ def test_evaluate_refreshes_prompts_in_the_background_then_stops(checkpoint, tmp
             threads.append(policy.pipeline.prompter.refresher._thread)
 
         policy.pipeline.prompter.refresher.start = start
+        return policy
 
-    monkeypatch.setattr(ev, "refresh_prompts", spy)
+    monkeypatch.setattr(OmniVLAPolicy, "from_pretrained", spy)
     summary = ev.evaluate(eval_cfg(checkpoint, prompt_refresh_s=0.01), tmp_path)
     assert summary["thermal"]["trials"] == 2
     (wrapper,) = wrappers

@@ -98,8 +98,8 @@ def test_missing_and_unexpected_sensors(trained):
 
 
 def test_blank_sensor_fallbacks_accumulate_across_steps(trained, caplog):
-    """With a sensor missing, the reduced pipeline is built once and counts fallbacks in the policy's own
-    empty-mask policy: the count grows step by step and the fallback is logged once, not every step."""
+    """With a sensor missing, the present sensors' fallbacks are counted in the policy's own empty-mask
+    policy: the count grows step by step and the fallback is logged once, not every step."""
     blank = OmniVLAPolicy.from_pretrained(trained[2], missing_sensor="blank")
     obs = {k: v for k, v in sim_observation().items() if k != "observation.sensors.mmwave"}
     obs["observation.object_labels"] = np.zeros_like(obs["observation.object_labels"])  # nothing found
@@ -108,7 +108,6 @@ def test_blank_sensor_fallbacks_accumulate_across_steps(trained, caplog):
             blank._batch(obs)
             assert blank.pipeline.fallback.counts["thermal"] == step
     assert len([r for r in caplog.records if "empty-mask fallback" in r.getMessage()]) == 1
-    assert blank._without(["mmwave"]) is blank._without(["mmwave"])
 
 
 def test_bad_rgb_is_named_and_other_frame_sizes_work(trained):

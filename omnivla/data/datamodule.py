@@ -17,22 +17,23 @@ from torch.utils.data import DataLoader, Dataset
 from omnivla.data.sources import DatasetSource
 from omnivla.data.streams import check_streams
 from omnivla.perception.pipeline import SensorPipeline
+from omnivla.perception.samples import SampleTransform
 
 log = logging.getLogger(__name__)
 
 
 class PipelineDataset(Dataset):
-    """Wraps a LeRobotDataset (or :class:`ChunkedFrames`); each item passes through the sensor pipeline."""
+    """Wraps a LeRobotDataset (or :class:`ChunkedFrames`); each item passes through the sample transform."""
 
-    def __init__(self, dataset, pipeline: SensorPipeline) -> None:
+    def __init__(self, dataset, transform: SampleTransform) -> None:
         self.dataset = dataset
-        self.pipeline = pipeline
+        self.transform = transform
 
     def __len__(self) -> int:
         return len(self.dataset)
 
     def __getitem__(self, index: int) -> dict[str, Any]:
-        return self.pipeline.transform_sample(self.dataset[index])
+        return self.transform(self.dataset[index])
 
 
 class OmniVLADataModule(L.LightningDataModule):
@@ -57,6 +58,8 @@ class OmniVLADataModule(L.LightningDataModule):
         self.val_fraction = val_fraction
         self.seed = seed
         self._meta = None
+        #: dataset sample -> policy sample, assembled once the dataset is known (:attr:`meta`)
+        self.transform: SampleTransform | None = None
         self.train_set: PipelineDataset | None = None
         self.val_set: PipelineDataset | None = None
 
@@ -73,10 +76,9 @@ class OmniVLADataModule(L.LightningDataModule):
             )
             check_streams(meta.features, self.pipeline, self.source.repo_id)
             # images precomputed for exactly these settings are read, not recomputed (stale ones are ignored)
-            self.pipeline = self.pipeline.replaced(
-                use_precomputed=precomputed_matches(meta.root, self.pipeline)
-            )
-            if self.pipeline.mode == "masked" and not self.pipeline.use_precomputed:
+            precomputed = precomputed_matches(meta.root, self.pipeline)
+            self.transform = SampleTransform.assemble(self.pipeline, precomputed=precomputed)
+            if self.pipeline.mode == "masked" and not precomputed:
                 self.pipeline.segmenter.preflight()  # an unreachable segmentation model fails now
             self._meta = PolicyMetadata(meta)
         return self._meta
@@ -98,15 +100,15 @@ class OmniVLADataModule(L.LightningDataModule):
         if self.meta.video_keys:  # lerobot's own path: decodes video frames, chunks actions by timestamp
             delta = {"action": [i / fps for i in range(self.chunk_size)]}
             return PipelineDataset(
-                LeRobotDataset(**source, episodes=episodes, delta_timestamps=delta), self.pipeline
+                LeRobotDataset(**source, episodes=episodes, delta_timestamps=delta), self.transform
             )
         dataset = LeRobotDataset(**source, episodes=episodes)
         # columns the sample transform never reads (raw streams when precomputed images are read, label
         # maps when no segmenter runs, other precomputed images) are left out once, not decoded per item
-        unused = self.pipeline.unused_keys(dataset.meta.features)
+        unused = self.transform.unused_keys(dataset.meta.features)
         kept = [c for c in dataset.hf_dataset.column_names if c not in unused]
         return PipelineDataset(
-            ChunkedFrames(dataset, self.chunk_size, columns=kept, memory_mb=self.memory_mb), self.pipeline
+            ChunkedFrames(dataset, self.chunk_size, columns=kept, memory_mb=self.memory_mb), self.transform
         )
 
     def setup(self, stage: str | None = None) -> None:

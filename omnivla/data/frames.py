@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from omnivla.perception.pipeline import to_float_chw, to_uint8_hwc
+from omnivla.perception.samples import to_float_chw, to_uint8_hwc
 
 #: columns lerobot writes itself (never copied from a source frame when writing a new dataset)
 AUTO_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
@@ -38,7 +38,7 @@ class ChunkedFrames(Dataset):
     """Items like ``LeRobotDataset(..., delta_timestamps={"action": [0, 1/fps, ...]})[i]``.
 
     ``columns``: the columns to read (default all), e.g. without those the sample transform never reads
-    (:meth:`SensorPipeline.unused_keys`); ``index``, ``episode_index`` and ``task_index`` are always read.
+    (:meth:`SampleTransform.unused_keys`); ``index``, ``episode_index`` and ``task_index`` are always read.
 
     ``memory_mb``: when the columns read fit in this many MiB, they are decoded once into NumPy arrays and
     items are sliced from memory (~0.05 ms instead of ~3 ms per item through Arrow formatting, which on

@@ -32,8 +32,8 @@ from tqdm.auto import tqdm
 from omnivla.data.frames import AUTO_COLUMNS, FrameReader
 from omnivla.data.precomputed import MANIFEST, PrecomputeError, read_manifest
 from omnivla.files import write_aside
-from omnivla.perception.pipeline import PRECOMPUTED_PREFIX, SensorPipeline, precomputed_key
-from omnivla.perception.segmenter import Prompter
+from omnivla.perception.pipeline import SensorPipeline
+from omnivla.perception.samples import PRECOMPUTED_PREFIX, precomputed_key
 
 log = logging.getLogger(__name__)
 
@@ -54,25 +54,11 @@ class PrecomputeResult:
         return self.frames / self.seconds if self.seconds > 0 else float("inf")
 
 
-class EpisodePhrases(Prompter):
-    """Asks the wrapped prompter once per sensor per episode (at its first frame) and records the answer:
+def episode_phrases(pipeline: SensorPipeline, first_frame: dict) -> dict[str, list[str]]:
+    """The prompter's phrases per sensor, asked once at an episode's first frame and used for all its frames:
     a VLM is called a few times per episode, not per frame."""
-
-    def __init__(self, inner: Prompter) -> None:
-        self.inner = inner
-        self.used: dict[str, list[str]] = {}
-        self.registry_name = getattr(inner, "registry_name", "prompter")
-
-    def reset(self) -> None:
-        self.used = {}
-
-    def phrases(self, task, rgb, sensor) -> list[str]:
-        if sensor not in self.used:
-            self.used[sensor] = list(self.inner.phrases(task, rgb, sensor))
-        return self.used[sensor]
-
-    def fingerprint(self) -> dict:
-        return self.inner.fingerprint()
+    rgb, task = first_frame[pipeline.rgb_key], first_frame["task"]
+    return {name: list(pipeline.prompter.phrases(task, rgb, name)) for name in pipeline.sensors}
 
 
 # ---- reading -----------------------------------------------------------------------------------------
@@ -113,29 +99,30 @@ def compute_episode(
     reader: FrameReader,
     episode: int,
     pipeline: SensorPipeline,
-    prompter: EpisodePhrases,
     part: Path,
     batch_size: int,
     bar: tqdm | None = None,
 ) -> None:
     """One episode's sensor images -> ``part`` (.npz, written aside then renamed: never half-visible)."""
     pipeline.reset()
-    prompter.reset()
     images: dict[str, list[np.ndarray]] = {}
+    phrases: dict[str, list[str]] | None = None
     batch: list[dict] = []
     for frame in reader.episode(episode):
+        if phrases is None:
+            phrases = episode_phrases(pipeline, frame)
         batch.append(frame)
         if len(batch) == batch_size:
-            _render_into(pipeline, batch, images)
+            _render_into(pipeline, batch, images, phrases)
             batch = []
             if bar is not None:
                 bar.update(batch_size)
     if batch:
-        _render_into(pipeline, batch, images)
+        _render_into(pipeline, batch, images, phrases)
         if bar is not None:
             bar.update(len(batch))
     arrays = {key: np.stack(v) for key, v in images.items()}
-    arrays["phrases.json"] = np.frombuffer(json.dumps(prompter.used).encode(), dtype=np.uint8)
+    arrays["phrases.json"] = np.frombuffer(json.dumps(phrases or {}).encode(), dtype=np.uint8)
     tmp = part.with_suffix(".partial")
     try:
         with open(tmp, "wb") as fh:
@@ -147,10 +134,12 @@ def compute_episode(
     tmp.replace(part)
 
 
-def _render_into(pipeline: SensorPipeline, frames: list[dict], images: dict[str, list[np.ndarray]]) -> None:
+def _render_into(
+    pipeline: SensorPipeline, frames: list[dict], images: dict[str, list[np.ndarray]], phrases: dict
+) -> None:
     rgbs = [f[pipeline.rgb_key] for f in frames]
     raws = [pipeline.raw_frames(f) for f in frames]
-    for r in pipeline.render_batch(rgbs, raws, [f["task"] for f in frames], frames):
+    for r in pipeline.render_batch(rgbs, raws, [f["task"] for f in frames], frames, phrases=phrases):
         for name in pipeline.sensors:
             images.setdefault(precomputed_key(name, "raw"), []).append(r.raw[name])
             images.setdefault(precomputed_key(name, "masked"), []).append(r.masked[name])
@@ -250,8 +239,6 @@ def precompute(
         log.info("resuming: %d of %d episodes already precomputed in %s", len(done), len(episodes), parts_dir)
     reader = FrameReader(dataset)
     n_frames = sum(end - start for start, end in map(reader.episode_range, todo))
-    prompter = EpisodePhrases(pipeline.prompter)
-    pipeline = pipeline.replaced(prompter=prompter)  # the caller's pipeline is left as it is
     t0 = time.perf_counter()
 
     def publish(tmp: Path) -> None:  # the whole dataset, written aside into <out>.partial
@@ -276,7 +263,7 @@ def precompute(
     try:
         with tqdm(total=n_frames, desc="precompute", unit="frame", disable=not progress) as bar:
             for ep in todo:
-                compute_episode(reader, ep, pipeline, prompter, parts[ep], batch_size, bar)
+                compute_episode(reader, ep, pipeline, parts[ep], batch_size, bar)
         seconds = time.perf_counter() - t0
         write_aside(out, publish)
         shutil.rmtree(parts_dir, ignore_errors=True)

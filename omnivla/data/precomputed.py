@@ -8,7 +8,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from omnivla.perception.pipeline import PRECOMPUTED_PREFIX, SensorPipeline
+from omnivla.perception.pipeline import SensorPipeline
+from omnivla.perception.samples import PRECOMPUTED_PREFIX
 
 log = logging.getLogger(__name__)
 

@@ -19,7 +19,6 @@ from tqdm.auto import tqdm
 from omnivla.eval.metrics import markdown_table, summarize
 from omnivla.eval.rollout import run_trial
 from omnivla.paths import user_path
-from omnivla.registry import PROMPTERS, SEGMENTERS
 from omnivla.sensors.rig import build_rig, simulated_rigs
 from omnivla.sim.tabletop import TASKS, TabletopSim
 
@@ -81,15 +80,6 @@ def make_sim(name: str, policy, max_steps: int, fps: int, shift: str | None):
     return MujocoSim(sensors, (h, w), max(max_steps, 10), fps, cameras=tuple(cameras), shift=shift)
 
 
-def refresh_prompts(policy, period_s: float) -> None:
-    """Ask the checkpoint's prompter in a background thread every ``period_s`` during rollouts, as on the
-    robot: the control loop never waits for it and uses the last good phrases (stopped by ``policy.close()``)
-    """
-    if getattr(policy.pipeline.prompter, "registry_name", None) != "refreshing":
-        refreshing = PROMPTERS.build("refreshing", inner=policy.pipeline.prompter, period_s=period_s)
-        policy.pipeline = policy.pipeline.replaced(prompter=refreshing)
-
-
 def check_action_space(policy, sim, sim_name: str) -> None:
     """A policy trained on one simulator's actions cannot drive another's (gripper xyz vs joint targets)."""
     want = sim.action_bounds()[0].shape[0]
@@ -112,17 +102,16 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         raise ValueError(f"shift={cfg.shift} needs sim=mujoco (the tabletop has no shifted scenes)")
     tasks = task_list(cfg.task, sim_name)
     max_steps = int(cfg.max_steps or DEFAULT_STEPS[sim_name])
+    # as on the robot: phrases refreshed in a background thread the control loop never waits for (stopped by
+    # policy.close()), the segmenter run on every n-th control step
     policy = OmniVLAPolicy.from_pretrained(
-        user_path(cfg.checkpoint, "checkpoint"), device=cfg.get("device"), missing_sensor=cfg.missing_sensor
+        user_path(cfg.checkpoint, "checkpoint"),
+        device=cfg.get("device"),
+        missing_sensor=cfg.missing_sensor,
+        prompt_refresh_s=cfg.get("prompt_refresh_s"),
+        segment_every=int(cfg.get("segment_every") or 1),
     )
     check_sensors(policy, tasks)
-    if cfg.get("prompt_refresh_s"):
-        refresh_prompts(policy, float(cfg.prompt_refresh_s))
-    if cfg.get("segment_every") and int(cfg.segment_every) > 1:
-        periodic = SEGMENTERS.build(
-            "periodic", inner=policy.pipeline.segmenter, period=int(cfg.segment_every)
-        )
-        policy.pipeline = policy.pipeline.replaced(segmenter=periodic)
     sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"))
     check_action_space(policy, sim, sim_name)
     results = []

@@ -1,39 +1,39 @@
 """The sensor pipeline as one object: raw sensor frames + RGB -> the images the policy sees.
 
-Training (on the fly from a dataset, or reading images precomputed by :mod:`omnivla.data.precompute`),
-precompute and live inference all call :meth:`SensorPipeline.render`, so the pixels a policy was trained on
-are the pixels it acts on.
+Training on the fly (through :mod:`omnivla.perception.samples`), precompute, previews and live inference all
+run the same steps (:mod:`omnivla.perception.steps`), so the pixels a policy was trained on are the pixels it
+acts on.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
-from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import torch
 
 from omnivla.config_utils import plain
 from omnivla.perception.fallback import EmptyMaskPolicy
-from omnivla.perception.representation import MODES, compose
-from omnivla.perception.roi import FrameMaps, LazyObservation, SensorFrame, compose_masked
-from omnivla.perception.segmenter import ALIGNED_KEY, SENSOR_NAME_KEY, Prompter, Segmenter, check_mask
+from omnivla.perception.representation import MODES
+from omnivla.perception.roi import FrameMaps
+from omnivla.perception.segmenter import Prompter, Segmenter
+from omnivla.perception.steps import (
+    BlankMissing,
+    Calibrate,
+    ComposeMasked,
+    ComposeRaw,
+    Frames,
+    Segment,
+    Step,
+    run,
+)
 from omnivla.registry import PROMPTERS, SEGMENTERS, SENSORS, build_plugin
 from omnivla.sensors.base import SensorPlugin
 
 IMAGE_KEY_PREFIX = "observation.images."
-#: dataset keys of images written by precompute: ``observation.precomputed.<sensor>.<raw|masked>``
-PRECOMPUTED_PREFIX = "observation.precomputed."
-#: sample keys the policy never sees: raw sensor streams, label maps, precomputed images
-_SAMPLE_ONLY_PREFIXES = ("observation.sensors.", "observation.object", PRECOMPUTED_PREFIX)
-
-
-def precomputed_key(sensor: str, mode: str) -> str:
-    return f"{PRECOMPUTED_PREFIX}{sensor}.{mode}"
 
 
 def resolved_sensor_config(sensor_cfg, sensors: Mapping[str, SensorPlugin]) -> dict[str, Any]:
@@ -67,9 +67,10 @@ class Rendered:
 
 @dataclass(frozen=True)
 class SensorPipeline:
-    """Raw sensor frames -> sensor images for the policy, built once from the config. Immutable: a caller that
-    needs another segmenter, prompter or precomputed-image setting gets a copy (:meth:`replaced`), so no
-    code reconfigures a pipeline another part of the program holds."""
+    """Raw sensor frames -> sensor images for the policy: the steps of :mod:`omnivla.perception.steps`,
+    assembled once from the config (:meth:`from_config`). Immutable, and nothing reconfigures it: what a
+    caller needs beyond the config (background prompt refresh, segmenting every n-th frame) is an argument of
+    :meth:`from_config`; a missing sensor at inference is blanked by a step, not by another pipeline."""
 
     sensors: dict[str, SensorPlugin]
     mode: str
@@ -80,24 +81,43 @@ class SensorPipeline:
     empty_mask: str = "rgb"
     #: the resolved config the pipeline was built from (keys precomputed images); None: derived from objects
     spec: dict | None = None
-    #: read ``observation.precomputed.*`` images from samples (set by the data module when they match)
-    use_precomputed: bool = False
-    #: the empty-mask policy and its counts; copies made by :meth:`replaced` share it
-    fallback: EmptyMaskPolicy | None = None
+    #: every product of a frame (calibrated maps, masks, eq. 3 images): previews and precompute
+    render_steps: tuple[Step, ...] = field(init=False)
+    #: the policy's images for ``mode`` (none for ``rgb``): training on the fly and inference
+    image_steps: tuple[Step, ...] = field(init=False)
+    fallback: EmptyMaskPolicy = field(init=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"representation.mode must be one of {MODES}, got '{self.mode}'")
-        if self.fallback is None or self.fallback.policy != self.empty_mask:
-            object.__setattr__(self, "fallback", EmptyMaskPolicy(self.empty_mask))
-
-    def replaced(self, **changes: Any) -> SensorPipeline:
-        """A copy with ``changes`` (e.g. ``segmenter=``, ``prompter=``, ``use_precomputed=``); it counts
-        empty-mask fallbacks with the original (one count, one log line per run)."""
-        return dataclasses.replace(self, **changes)
+        fallback = EmptyMaskPolicy(self.empty_mask)
+        calibrate = Calibrate(self.sensors)
+        segment = Segment(self.segmenter, self.prompter, fallback)
+        masked = ComposeMasked(self.alpha)
+        blank = BlankMissing(tuple(self.sensors), self.mode)
+        image_steps = {
+            "rgb": (),
+            "raw": (calibrate, ComposeRaw(self.alpha), blank),
+            "masked": (calibrate, segment, masked, blank),
+        }[self.mode]
+        object.__setattr__(self, "fallback", fallback)
+        object.__setattr__(self, "render_steps", (calibrate, segment, masked))
+        object.__setattr__(self, "image_steps", image_steps)
 
     @classmethod
-    def from_config(cls, sensor_cfg, representation_cfg, segmenter_cfg, prompter_cfg, rgb_key: str):
+    def from_config(
+        cls,
+        sensor_cfg,
+        representation_cfg,
+        segmenter_cfg,
+        prompter_cfg,
+        rgb_key: str,
+        prompt_refresh_s: float | None = None,
+        segment_every: int = 1,
+    ) -> SensorPipeline:
+        """The pipeline of these config groups. On a robot (evaluation, deployment) ``prompt_refresh_s`` asks
+        the prompter in a background thread every so many seconds (the control loop never waits for it) and
+        ``segment_every`` runs the segmenter on every n-th frame (the masks are tracked in between)."""
         sensors = {
             name: build_plugin(SENSORS, option, f"sensor.{name}")
             for name, option in (sensor_cfg or {}).items()
@@ -114,11 +134,17 @@ class SensorPipeline:
             "segmenter": plain(segmenter_cfg),
             "prompter": plain(prompter_cfg),
         }
+        segmenter = build_plugin(SEGMENTERS, segmenter_cfg, "segmenter")
+        prompter = build_plugin(PROMPTERS, prompter_cfg, "prompter")
+        if segment_every > 1:
+            segmenter = SEGMENTERS.build("periodic", inner=segmenter, period=int(segment_every))
+        if prompt_refresh_s and getattr(prompter, "registry_name", None) != "refreshing":
+            prompter = PROMPTERS.build("refreshing", inner=prompter, period_s=float(prompt_refresh_s))
         return cls(
             sensors=sensors,
             mode=representation_cfg["mode"],
-            segmenter=build_plugin(SEGMENTERS, segmenter_cfg, "segmenter"),
-            prompter=build_plugin(PROMPTERS, prompter_cfg, "prompter"),
+            segmenter=segmenter,
+            prompter=prompter,
             alpha=alpha,
             rgb_key=rgb_key,
             empty_mask=empty_mask,
@@ -158,39 +184,23 @@ class SensorPipeline:
         observations: Sequence[Mapping | None] | None = None,
         masks: bool = True,
         full_maps: bool = True,
+        phrases: Mapping[str, list[str]] | None = None,
     ) -> list[Rendered]:
         """Frames of one episode in order; the segmenter sees all frames of a sensor in one batch.
 
         ``full_maps`` computes every sensor's full calibrated map and image up front (previews, precompute
         read them). Without it, eq. 3 calibrates and colours only inside each mask's bounding box (the same
         pixels, see :mod:`omnivla.perception.roi`), and ``Rendered.aligned`` / ``.raw`` are computed if
-        looked up.
+        looked up. ``phrases`` (per sensor) are used for every frame instead of asking the prompter.
         """
-        observations = list(observations or [None] * len(rgbs))
-        frames = []
-        for rgb, raw in zip(rgbs, raws, strict=True):
-            hw = rgb.shape[:2]
-            f = {n: SensorFrame(s, s.preprocess(raw[n]), hw) for n, s in self.sensors.items()}
-            if full_maps:
-                for frame in f.values():
-                    frame.image  # noqa: B018  (computes and keeps the calibrated map and the image)
-            frames.append(f)
-        out = [Rendered(FrameMaps(f, "aligned"), FrameMaps(f, "image"), {}, {}, {}) for f in frames]
-        if not masks:
-            return out
-        for name in self.sensors:
-            phrases = [self.prompter.phrases(t, rgb, name) for t, rgb in zip(tasks, rgbs, strict=True)]
-            views = [
-                LazyObservation({**(o or {}), SENSOR_NAME_KEY: name}, ALIGNED_KEY, _aligned_of(f[name]))
-                for o, f in zip(observations, frames, strict=True)
-            ]
-            found = self.segmenter.segment_batch(list(rgbs), phrases, views)
-            for rgb, r, p, m in zip(rgbs, out, phrases, found, strict=True):
-                m = check_mask(m, rgb.shape[:2], self.segmenter.registry_name)
-                r.masks[name] = self.fallback.apply(name, m, p)
-                r.phrases[name] = p
-        for rgb, r, f in zip(rgbs, out, frames, strict=True):
-            r.masked = compose_masked(rgb, f, r.masks, self.alpha)
+        frames = Frames.of(rgbs, raws, tasks, observations, full_maps, phrases)
+        frames = run(self.render_steps if masks else self.render_steps[:1], frames)
+        out = [
+            Rendered(FrameMaps(f, "aligned"), FrameMaps(f, "image"), {}, {}, {}) for f in frames.sensor_frames
+        ]
+        if masks:
+            for r, m, p, image in zip(out, frames.masks, frames.phrases, frames.images, strict=True):
+                r.masks, r.phrases, r.masked = m, p, image
         return out
 
     def render(
@@ -207,88 +217,18 @@ class SensorPipeline:
     def images(
         self, rgb: np.ndarray, raw: Mapping[str, np.ndarray], task: str, observation: Mapping | None = None
     ) -> dict[str, np.ndarray]:
-        """uint8 (H, W, 3) image per sensor for this representation (empty for ``rgb``).
+        """uint8 (H, W, 3) image per sensor for this representation (empty for ``rgb``); a sensor missing from
+        ``raw`` gets a blank image (:class:`~omnivla.perception.steps.BlankMissing`).
 
         ``masked`` computes the sensor images inside the masks' bounding boxes only (same pixels)."""
-        if self.mode == "rgb":
+        if not self.image_steps:
             return {}
-        r = self.render(rgb, raw, task, observation, full_maps=False)
-        return r.masked if self.mode == "masked" else compose("raw", rgb, r.raw, {}, self.alpha)
+        frames = run(self.image_steps, Frames.of([rgb], [raw], [task], [observation], full_maps=False))
+        return frames.images[0]
 
     def raw_frames(self, sample: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """The native raw frame of each sensor from a sample's stored streams (``observation.sensors.*``)."""
         return {name: s.from_storage(np.asarray(sample[s.raw_key])) for name, s in self.sensors.items()}
-
-    def _reads_precomputed(self, keys: Collection[str]) -> bool:
-        """Whether a sample with these keys gets its sensor images from precomputed streams."""
-        wanted = (precomputed_key(name, self.mode) for name in self.sensors)
-        return self.use_precomputed and all(key in keys for key in wanted)
-
-    def unused_keys(self, features: Collection[str]) -> set[str]:
-        """The keys of a dataset's ``features`` that :meth:`transform_sample` never reads (and drops), so a
-        reader may leave them out of the samples: the output is the same.
-
-        That is every raw stream, label map and precomputed image for ``rgb`` or when precomputed images
-        are read (all but those read); for ``raw`` computed here, all but the sensors' raw streams; for
-        ``masked`` computed here, all but the sensors' raw streams and the keys the segmenter reads
-        (:meth:`Segmenter.observation_keys`, e.g. the oracle's label maps; all of them for a segmenter that
-        does not say).
-        """
-        dropped = {key for key in features if key.startswith(_SAMPLE_ONLY_PREFIXES)}
-        if self.mode == "rgb":
-            return dropped
-        if self._reads_precomputed(features):
-            return dropped - {precomputed_key(name, self.mode) for name in self.sensors}
-        if self.mode == "raw":  # no segmenter: the RGB frame and the sensors' raw streams only
-            return dropped - set(self.raw_keys.values())
-        read = self.segmenter.observation_keys()
-        if read is None:  # the segmenter may read any stream of the sample
-            return {key for key in dropped if key.startswith(PRECOMPUTED_PREFIX)}
-        return dropped - set(self.raw_keys.values()) - set(read)
-
-    def transform_sample(self, sample: dict[str, Any]) -> dict[str, Any]:
-        """A LeRobotDataset sample (torch, images float CHW in [0, 1]) -> the same with sensor images.
-
-        With ``use_precomputed``, images precomputed for this representation
-        (``observation.precomputed.<sensor>.<mode>``) are used as they are; otherwise they are computed
-        here. Raw sensor streams, label maps and precomputed streams are dropped: the policy sees images,
-        state and language only (:meth:`unused_keys` names those never read).
-        """
-        out = {k: v for k, v in sample.items() if not k.startswith(_SAMPLE_ONLY_PREFIXES)}
-        if self.mode == "rgb":
-            return out
-        if self._reads_precomputed(sample):
-            for name in self.sensors:
-                image = sample[precomputed_key(name, self.mode)]
-                out[IMAGE_KEY_PREFIX + name] = image[-1] if image.ndim == 4 else image
-            return out
-        rgb = to_uint8_hwc(sample[self.rgb_key])
-        raw = self.raw_frames(sample)
-        observation = {
-            k: np.asarray(v) for k, v in sample.items() if isinstance(v, torch.Tensor | np.ndarray)
-        }
-        images = self.images(rgb, raw, sample.get("task", ""), observation)
-        for name, image in images.items():
-            out[IMAGE_KEY_PREFIX + name] = to_float_chw(image)
-        return out
-
-
-def _aligned_of(frame: SensorFrame) -> Callable[[], np.ndarray]:
-    """The frame's full calibrated map, computed when a segmenter first asks for it."""
-    return lambda: frame.aligned
-
-
-def to_uint8_hwc(image: torch.Tensor) -> np.ndarray:
-    """Float CHW [0, 1] (lerobot's decoded frames) -> uint8 HWC, exact for frames stored as uint8."""
-    if image.ndim == 4:  # (T, C, H, W) with a single observation step
-        image = image[-1]
-    return (image.permute(1, 2, 0).clamp(0, 1) * 255.0).round().to(torch.uint8).numpy()
-
-
-def to_float_chw(image: np.ndarray) -> torch.Tensor:
-    """uint8 HWC -> float CHW in [0, 1], as lerobot returns decoded frames (the inverse of
-    :func:`to_uint8_hwc`). The frame is copied (converted to float32 first), so read-only arrays are fine."""
-    return torch.from_numpy(np.asarray(image).astype(np.float32)).permute(2, 0, 1).div_(255.0)
 
 
 def _public(obj: Any) -> dict[str, Any]:

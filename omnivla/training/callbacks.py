@@ -56,7 +56,7 @@ class PreviewImages(L.Callback):
     def on_fit_start(self, trainer, module) -> None:
         if not trainer.is_global_zero:
             return
-        from omnivla.perception.pipeline import to_uint8_hwc
+        from omnivla.perception.samples import to_uint8_hwc
         from omnivla.preview import contact_sheet, pick_frames, write_png
 
         dataset = trainer.datamodule.train_set

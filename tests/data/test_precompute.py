@@ -14,7 +14,8 @@ from omnivla.data import precompute as pc
 from omnivla.data.datamodule import DatasetSource, OmniVLADataModule
 from omnivla.data.frames import ChunkedFrames
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
-from omnivla.perception.pipeline import SensorPipeline, precomputed_key
+from omnivla.perception.pipeline import SensorPipeline
+from omnivla.perception.samples import SampleTransform, precomputed_key
 
 RGB = "observation.images.top"
 
@@ -164,7 +165,7 @@ def test_datamodule_reads_matching_precomputed_images_and_ignores_stale_ones(sou
     dm = OmniVLADataModule(DatasetSource(result.repo_id, result.root), pipeline(alpha=0.5), chunk_size=2)
     assert not any(k.startswith("observation.precomputed") for k in dm.meta.features)
     assert not any(k.startswith("observation.precomputed") for k in dm.meta.camera_keys)
-    assert dm.pipeline.use_precomputed
+    assert dm.transform.reads_precomputed
     dm.setup()
     item = dm.train_set[0]
     assert not any(k.startswith(("observation.precomputed", "observation.sensors")) for k in item)
@@ -178,13 +179,51 @@ def test_datamodule_reads_matching_precomputed_images_and_ignores_stale_ones(sou
     train_eps, _ = dm.split_episodes()
     raw_item = ChunkedFrames(LeRobotDataset(result.repo_id, root=result.root, episodes=train_eps), 2)[0]
     assert torch.equal(
-        item["observation.images.thermal"], fresh.transform_sample(raw_item)["observation.images.thermal"]
+        item["observation.images.thermal"],
+        SampleTransform.assemble(fresh)(raw_item)["observation.images.thermal"],
     )
     # and the model's whole sample is the same as from every column
-    full = dm.pipeline.transform_sample(raw_item)
+    full = dm.transform(raw_item)
     assert full.keys() == item.keys()
     for key, value in full.items():
         assert torch.equal(item[key], value) if isinstance(value, torch.Tensor) else item[key] == value, key
     stale = OmniVLADataModule(DatasetSource(result.repo_id, result.root), pipeline(alpha=0.7), chunk_size=2)
     assert stale.meta.total_episodes == 3
-    assert not stale.pipeline.use_precomputed
+    assert not stale.transform.reads_precomputed
+
+
+def test_the_prompter_is_asked_once_per_episode_and_its_phrases_segment_every_frame(source, tmp_path):
+    import dataclasses
+
+    from omnivla.perception.segmenter import Prompter, Segmenter
+
+    class Counting(Prompter):
+        registry_name = "counting"
+
+        def __init__(self) -> None:
+            self.asked: list[str] = []
+
+        def phrases(self, task, rgb, sensor):
+            self.asked.append(sensor)
+            return [f"thing {len(self.asked)}"]
+
+    class Recording(Segmenter):
+        registry_name = "recording"
+
+        def __init__(self) -> None:
+            self.seen: list[tuple[str, ...]] = []
+
+        def segment(self, rgb, phrases, observation=None):
+            self.seen.append(tuple(phrases))
+            return np.ones(rgb.shape[:2], dtype=bool)
+
+    repo_id, root = source
+    prompter, segmenter = Counting(), Recording()
+    pipe = dataclasses.replace(pipeline(), prompter=prompter, segmenter=segmenter)
+    result = pc.precompute(repo_id, root, pipe, tmp_path / "out", videos=False, batch_size=2, progress=False)
+    assert prompter.asked == ["thermal"] * 3  # three episodes, one sensor: a VLM is asked per episode
+    assert segmenter.seen == [("thing 1",)] * 5 + [("thing 2",)] * 5 + [("thing 3",)] * 5
+    manifest = json.loads((result.root / "meta" / pc.MANIFEST).read_text())
+    assert [manifest["episodes"][str(e)]["phrases"] for e in range(3)] == [
+        {"thermal": [f"thing {k}"]} for k in (1, 2, 3)
+    ]

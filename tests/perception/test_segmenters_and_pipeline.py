@@ -179,20 +179,34 @@ def test_fingerprint_tracks_every_pixel_setting():
     assert fp(rep={"mode": "masked", "empty_mask": "raw"}) != ref
 
 
-def test_a_pipeline_is_immutable_and_replaced_gives_a_copy_that_shares_the_counts():
+def test_a_pipeline_is_immutable_and_assembles_the_steps_of_its_representation():
     import dataclasses
 
-    from omnivla.perception.pipeline import SensorPipeline
+    from omnivla.perception import steps
 
-    pipe = SensorPipeline.from_config(
-        {"thermal": {"plugin": "thermal"}},
-        {"mode": "masked"},
-        {"plugin": "full"},
-        {"plugin": "static"},
-        "rgb",
-    )
+    def pipe(mode, **kwargs):
+        return SensorPipeline.from_config(
+            {"thermal": {"plugin": "thermal"}},
+            {"mode": mode},
+            {"plugin": "full"},
+            {"plugin": "static"},
+            "rgb",
+            **kwargs,
+        )
+
+    masked = pipe("masked")
     with pytest.raises(dataclasses.FrozenInstanceError):
-        pipe.use_precomputed = True
-    other = pipe.replaced(use_precomputed=True)
-    assert other.use_precomputed and not pipe.use_precomputed
-    assert other.fallback is pipe.fallback and other.sensors is pipe.sensors
+        masked.mode = "raw"
+    kinds = {mode: [type(s) for s in pipe(mode).image_steps] for mode in ("rgb", "raw", "masked")}
+    assert kinds == {
+        "rgb": [],
+        "raw": [steps.Calibrate, steps.ComposeRaw, steps.BlankMissing],
+        "masked": [steps.Calibrate, steps.Segment, steps.ComposeMasked, steps.BlankMissing],
+    }
+    segment = masked.image_steps[1]
+    assert segment.segmenter is masked.segmenter and segment.fallback is masked.fallback
+    # what a robot needs beyond the config is assembled in, never swapped in later
+    live = pipe("masked", prompt_refresh_s=5.0, segment_every=3)
+    assert live.prompter.registry_name == "refreshing" and live.segmenter.registry_name == "periodic"
+    assert live.image_steps[1].prompter is live.prompter and live.image_steps[1].segmenter is live.segmenter
+    live.prompter.close()
