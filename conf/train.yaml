@@ -25,6 +25,14 @@ eval: null
 # Start from the weights of an exported policy folder (<run>/policy), e.g. Table III's pretrained OmniVLA.
 # The architecture is this run's (backbone, sensors, preset) and must match the folder's tensor by tensor.
 init_from: null
+# Share the run on the Hugging Face hub when training ends (checked before training starts): hub.push=true
+# hub.repo_id=you/omnivla-thermal uploads the policy folder; hub.dataset_repo_id=you/name also uploads the
+# dataset it trained on. private: a new repo is private unless false.
+hub:
+  push: false
+  repo_id: null
+  private: true
+  dataset_repo_id: null
 run_name: ${hydra:runtime.choices.backbone}-${omnivla.sensors:${hydra:runtime.choices.sensor},${oc.dict.keys:sensor}}-${hydra:runtime.choices.representation}
 
 hydra:

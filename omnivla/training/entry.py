@@ -84,6 +84,17 @@ def _log_wandb_summary(values: dict[str, float]) -> None:
         wandb.run.summary.update(values)
 
 
+def push(cfg: DictConfig, out_dir: Path, sharing, api) -> None:
+    """The run's policy folder to ``hub.repo_id``; with ``hub.dataset_repo_id``, the dataset it trained on."""
+    from omnivla.training import hub
+
+    hub.push_policy(out_dir / "policy", sharing, api)
+    if sharing.dataset_repo_id:
+        from omnivla.data.sources import resolve_source
+
+        hub.push_dataset(resolve_source(cfg.data, cfg.sensor).root, sharing, api)
+
+
 def run(cfg: DictConfig) -> float | None:
     """Train one job, then evaluate it when ``eval`` is set; return the final train loss (for sweepers).
 
@@ -92,14 +103,20 @@ def run(cfg: DictConfig) -> float | None:
     exit code and ``FAILED.txt`` keeps the traceback. Evaluation writes ``<run>/eval/`` (summary.json) and
     runs on rank 0 only.
     """
+    from omnivla.training import hub
     from omnivla.training.train import train
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         evaluation = eval_config(cfg, out_dir) if cfg.get("eval") is not None else None
+        sharing = hub.HubSettings.from_config(cfg.get("hub"))
+        api = hub.hub_api() if sharing.push else None
+        hub.check_can_push(sharing, api)  # before the fit: a push that cannot happen fails in seconds
         metrics = train(cfg, out_dir)
-        if _is_global_zero():  # ranks share the run folder: one writes metrics.json and evaluates
+        if _is_global_zero():  # ranks share the run folder: one writes metrics.json, pushes and evaluates
             (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+            if sharing.push:
+                push(cfg, out_dir, sharing, api)
             if evaluation is not None:
                 from omnivla.eval.evaluate import evaluate
 
