@@ -376,8 +376,9 @@ def test_documented_paper_command_composes(cmd):
     printed = OmegaConf.create(yaml.safe_load(result.stdout))
     for word in result.argv[2:-2]:
         key, value = word.split("=", 1)
-        if "." in key:  # a value override (not a group choice): printed as given
-            assert str(OmegaConf.select(printed, key.lstrip("+"))) == value, f"{cmd}: {key}"
+        if "." in key:  # a value override (not a group choice): printed as given (true as True)
+            got = OmegaConf.select(printed, key.lstrip("+"))
+            assert str(got) == value or got == yaml.safe_load(value), f"{cmd}: {key}"
 
 
 # ------------------------------------------------------------------ run for real
