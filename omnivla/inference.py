@@ -17,11 +17,10 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from omnivla.backbones.base import SensorMismatchError
 from omnivla.backbones.loading import load_policy
+from omnivla.backbones.sensor_step import pipeline_of, raw_frames
 from omnivla.perception.pipeline import IMAGE_KEY_PREFIX, SensorPipeline
 from omnivla.perception.samples import to_float_chw
-from omnivla.sensors.base import RAW_KEY_PREFIX
 
 MissingSensor = Literal["error", "blank"]
 
@@ -64,18 +63,12 @@ class OmniVLAPolicy:
         """The checkpoint's policy and sensor pipeline; ``prompt_refresh_s`` and ``segment_every`` set how the
         pipeline runs on a robot (:meth:`SensorPipeline.from_config`)."""
         policy, pre, post = load_policy(folder, device=device)
-        spec = policy.config.omnivla_pipeline
-        if not spec or "sensor" not in spec:
-            raise ValueError(f"{folder}: the checkpoint carries no sensor pipeline config (omnivla_pipeline)")
-        pipeline = SensorPipeline.from_config(
-            spec["sensor"],
-            spec["representation"],
-            spec["segmenter"],
-            spec["prompter"],
-            rgb_key=spec["rgb_key"],
-            prompt_refresh_s=prompt_refresh_s,
-            segment_every=segment_every,
-        )
+        try:
+            pipeline = pipeline_of(
+                policy.config.omnivla_pipeline, prompt_refresh_s=prompt_refresh_s, segment_every=segment_every
+            )
+        except ValueError as exc:
+            raise ValueError(f"{folder}: {exc}") from exc
         return cls(policy, pre, post, pipeline, missing_sensor=missing_sensor)
 
     def close(self) -> None:
@@ -89,31 +82,13 @@ class OmniVLAPolicy:
         self.policy.reset()
         self.pipeline.reset()
 
-    def _raw_frames(self, observation: Mapping[str, Any]) -> tuple[dict[str, np.ndarray], list[str]]:
-        expected = sorted(self.pipeline.sensors)
-        provided = sorted(k[len(RAW_KEY_PREFIX) :] for k in observation if k.startswith(RAW_KEY_PREFIX))
-        missing = [s for s in expected if s not in provided]
-        if missing and self.missing_sensor == "error":
-            raise SensorMismatchError(
-                f"the checkpoint was trained with sensors {expected}; the observation provides {provided} "
-                f"(missing: {missing}; set missing_sensor='blank' to act without them)"
-            )
-        # native driver frames -> the stored format training saw (e.g. Lepton centikelvin -> °C) -> native
-        sensors = self.pipeline.sensors
-        raw = {
-            s: sensors[s].from_storage(sensors[s].to_storage(np.asarray(observation[RAW_KEY_PREFIX + s])))
-            for s in expected
-            if s not in missing
-        }
-        return raw, missing
-
     def _batch(self, observation: Mapping[str, Any]) -> dict[str, Any]:
         rgb_key = self.pipeline.rgb_key
         for key in (rgb_key, "observation.state", "task"):
             if key not in observation:
                 raise KeyError(f"observation has no '{key}' (it has: {sorted(observation)})")
         rgb = _as_uint8_rgb(observation[rgb_key], rgb_key)
-        raw, missing = self._raw_frames(observation)
+        raw, missing = raw_frames(self.pipeline, observation, self.missing_sensor)
         self.last_flags = {"blank_sensors": missing} if missing else {}
         task = str(observation["task"])
         images = self.pipeline.images(rgb, raw, task, observation)  # a missing sensor's image is blank

@@ -126,3 +126,36 @@ def test_bad_rgb_is_named_and_other_frame_sizes_work(trained):
     )
     assert policy._batch(big)["observation.images.thermal"].shape == (1, 3, 96, 128)
     assert np.isfinite(policy.predict_action_chunk(big)).all()
+
+
+@pytest.mark.parametrize("missing", [None, "mmwave"])
+def test_lerobots_own_api_acts_on_raw_observations_as_omnivla_policy_does(trained, missing):
+    """The exported preprocessor starts with the sensor step, so lerobot's loader, its
+    prepare_observation_for_inference and the policy class alone give OmniVLAPolicy's action bit for bit."""
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+    from lerobot.policies.utils import prepare_observation_for_inference
+
+    from omnivla.backbones.sensor_step import STEP_NAME
+
+    folder = trained[2]
+    obs = {k: v for k, v in sim_observation("thermal", 3).items() if k != f"observation.sensors.{missing}"}
+    task = obs.pop("task")
+    how = "blank" if missing else "error"
+    ours = OmniVLAPolicy.from_pretrained(folder, missing_sensor=how)
+    torch.manual_seed(5)
+    want = ours.predict_action_chunk({**obs, "task": task})
+
+    config = PreTrainedConfig.from_pretrained(folder)
+    policy = get_policy_class(config.type).from_pretrained(folder)
+    overrides = {STEP_NAME: {"missing_sensor": how}}
+    pre, post = make_pre_post_processors(policy.config, str(folder), preprocessor_overrides=overrides)
+    assert type(pre.steps[0])._registry_name == STEP_NAME
+    batch = prepare_observation_for_inference(
+        {k: np.array(v) for k, v in obs.items()}, torch.device("cpu"), task
+    )
+    torch.manual_seed(5)
+    with torch.no_grad():
+        got = post(policy.predict_action_chunk(pre(batch)))[0].numpy()
+    np.testing.assert_array_equal(got, want)
+    assert pre.steps[0].last_flags == ({"blank_sensors": [missing]} if missing else {})

@@ -11,6 +11,7 @@ from typing import Any
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
+import omnivla.backbones.sensor_step  # noqa: F401  (registers the sensor step a saved preprocessor names)
 from omnivla_plugins.backbones.pi0 import PALIGEMMA_TOKENIZER, POLICY_TYPE
 
 

@@ -1,5 +1,7 @@
-"""OmniVLA-Pi0 processors: lerobot's Pi0 pipelines with the tokenizer the config names (a local tiny one
-offline). lerobot's ``make_pre_post_processors`` finds this factory by the policy type's naming convention."""
+"""OmniVLA-Pi0 processors: the sensor step (raw sensor frames -> sensor images,
+:mod:`omnivla.backbones.sensor_step`), then lerobot's Pi0 pipelines with the tokenizer the config names (a
+local tiny one offline). lerobot's ``make_pre_post_processors`` finds this factory by the policy type's
+naming convention."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from lerobot.processor import (
     make_policy_processor_pipelines,
 )
 
+from omnivla.backbones.sensor_step import with_sensor_images
 from omnivla_plugins.backbones.pi0.configuration_omnivla_pi0 import OmniVLAPi0Config
 
 
@@ -42,4 +45,5 @@ def make_omnivla_pi0_pre_post_processors(config: OmniVLAPi0Config, dataset_stats
         AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative),
         steps.to_cpu,
     ]
-    return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)
+    pipelines = make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)
+    return with_sensor_images(pipelines, config)

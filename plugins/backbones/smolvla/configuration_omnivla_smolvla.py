@@ -11,6 +11,7 @@ from typing import Any
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 
+import omnivla.backbones.sensor_step  # noqa: F401  (registers the sensor step a saved preprocessor names)
 from omnivla_plugins.backbones.smolvla import POLICY_TYPE
 
 
