@@ -149,6 +149,7 @@ RULES = [
     Rule("preview", r"python -m omnivla\.preview"),
     Rule("calibrate", r"python -m omnivla\.calibrate \S+\.yaml -o \S+\.yaml"),
     Rule("precompute", r"python -m omnivla\.data\.precompute <train overrides>"),
+    Rule("lerobot_view", r"python -m omnivla\.data\.lerobot_view <train overrides> --out \S+"),
     # a bare mention of a tool (a table cell): checked by the tool's first full documented command
     Rule("bare", r"python (evaluate\.py|-m omnivla\.eval\.report|-m omnivla\.sim\.record)"),
 ]
@@ -632,6 +633,18 @@ class Runner:
 
         return Job(after=[PLAIN], argv=lambda deps: words, check=check)
 
+    def _lerobot_view(self, text: str) -> Job:
+        """`<train overrides>`: the main run's tiny data; PNG images (faster than encoding videos)."""
+        words = [*argv_of(text.replace("<train overrides>", shlex.join(self.tiny))), "--images"]
+        out = self.ws / words[words.index("--out") + 1]
+
+        def check(outcome: Outcome) -> None:
+            assert "lerobot-train --dataset.repo_id=" in outcome.stdout, outcome.stdout[-2000:]
+            features = json.loads((out / "meta" / "info.json").read_text())["features"]
+            assert "observation.images.thermal" in features and "observation.sensors.thermal" not in features
+
+        return Job(after=[PLAIN], argv=lambda deps: words, check=check)
+
 
 @pytest.fixture(scope="module")
 def runner(request, tiny_overrides, tmp_path_factory) -> Iterator[Runner]:
@@ -649,7 +662,18 @@ def runner(request, tiny_overrides, tmp_path_factory) -> Iterator[Runner]:
     r.close()
 
 
-RUN_KINDS = ("sweep", "train", "evaluate", "record", "report", "preview", "calibrate", "precompute", "bare")
+RUN_KINDS = (
+    "sweep",
+    "train",
+    "evaluate",
+    "record",
+    "report",
+    "preview",
+    "calibrate",
+    "precompute",
+    "lerobot_view",
+    "bare",
+)
 
 
 @pytest.mark.parametrize("cmd", of_kind(*RUN_KINDS), ids=ids(of_kind(*RUN_KINDS)))

@@ -21,6 +21,13 @@ tiny_policy:
   num_steps: 4
   scheduler_warmup_steps: 10
   optimizer_lr: 1.0e-3
+# LoRA (peft, the `lora` extra) on the language model and the action expert: r > 0 trains low-rank adapters
+# there instead of their weights (everything else trains as configured); export merges them into the weights.
+lora:
+  r: 0
+  alpha: 16
+  dropout: 0.0
+  target_modules: [q_proj, k_proj, v_proj, o_proj]
 # SmolVLAConfig fields to set; null keeps the checkpoint's, the tiny schedule's or lerobot's value. Any other
 # field takes a +, e.g. +backbone.policy.optimizer_weight_decay=0.
 # A tiny random vision encoder trains (frozen random features cannot be taught where an object is); a

@@ -18,9 +18,13 @@ from typing import Any
 import torch
 from torch import nn
 
+from omnivla.backbones.lora import LORA_MARK, LoraSettings, add_adapters
 from omnivla.paths import optional_user_path, user_path
 
 log = logging.getLogger(__name__)
+
+#: the parameter report's row of LoRA adapter weights
+ADAPTERS = "LoRA adapters"
 
 
 class PretrainedUnavailableError(RuntimeError):
@@ -132,7 +136,7 @@ def parameter_report(policy: nn.Module) -> dict[str, dict[str, int]]:
 
     Parts come from the policy's ``parameter_groups`` (name fragments); the rest is counted as "other".
     """
-    groups: dict[str, tuple[str, ...]] = getattr(policy, "parameter_groups", {})
+    groups: dict[str, tuple[str, ...]] = {ADAPTERS: (LORA_MARK,), **getattr(policy, "parameter_groups", {})}
     report = {name: {"trainable": 0, "total": 0} for name in [*groups, "other", "all"]}
     for param_name, param in policy.named_parameters():
         part = next((g for g, frags in groups.items() if any(f in param_name for f in frags)), "other")
@@ -163,6 +167,8 @@ class BackbonePlugin(ABC):
     default_hub_id: str
     #: config fields that are pairs (YAML and the CLI give lists, lerobot's configs take tuples)
     tuple_fields: tuple[str, ...] = ()
+    #: module-name fragments of the parts LoRA adapts (the language model and the action expert)
+    lora_parts: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -173,6 +179,7 @@ class BackbonePlugin(ABC):
         policy: dict[str, Any] | None = None,
         strict_load: bool = True,
         tiny_policy: dict[str, Any] | None = None,
+        lora: dict[str, Any] | None = None,
     ) -> None:
         self.pretrained = optional_user_path(pretrained, "backbone.pretrained")
         #: a pretrained checkpoint must fit tensor by tensor (False: load anyway, logging what did not fit)
@@ -184,6 +191,7 @@ class BackbonePlugin(ABC):
         self.policy_overrides = {k: v for k, v in (policy or {}).items() if v is not None}
         #: the tiny backbone's CPU-scale schedule, applied under ``tiny`` only (never to pretrained weights)
         self.tiny_policy = dict(tiny_policy or {})
+        self.lora = LoraSettings.from_config(lora)
 
     def preflight(self) -> None:
         """Fail within seconds, with instructions, when pretrained weights cannot be reached.
@@ -236,6 +244,22 @@ class BackbonePlugin(ABC):
     @abstractmethod
     def make_processors(self, config, dataset_stats: dict[str, dict[str, torch.Tensor]] | None):
         """lerobot (preprocessor, postprocessor) pipelines for ``config``."""
+
+    def add_adapters(self, policy) -> None:
+        """LoRA adapters on ``lora_parts`` when ``backbone.lora.r > 0`` (after any weights are loaded); the
+        policy keeps the scaling so that export merges them (``omnivla.backbones.lora.merged_state_dict``).
+        """
+        if not self.lora.enabled:
+            return
+        layers = add_adapters(policy, self.lora, self.lora_parts)
+        policy.lora_scaling = self.lora.scaling
+        log.info(
+            "LoRA r=%d alpha=%g on %d layers of %s",
+            self.lora.r,
+            self.lora.alpha,
+            len(layers),
+            self.lora_parts,
+        )
 
     def build_policy(self, config):
         """A fresh policy, or pretrained weights when the config names them."""

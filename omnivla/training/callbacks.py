@@ -14,8 +14,14 @@ def export_policy(module, folder: Path, state_dict: dict | None = None) -> Path:
     """config.json + model.safetensors + pre/post-processor files (with normalisation stats).
 
     ``state_dict``: the policy's full weights when they are sharded (FSDP) and were gathered by the caller.
+    LoRA adapters are merged into the weights, so the folder loads without peft.
     """
+    from omnivla.backbones.lora import has_adapters, merged_state_dict
+
     folder.mkdir(parents=True, exist_ok=True)
+    state = module.policy.state_dict() if state_dict is None else state_dict
+    if has_adapters(state):
+        state_dict = merged_state_dict(state, module.policy.lora_scaling)
     module.policy.save_pretrained(folder, state_dict=state_dict)
     module.preprocessor.save_pretrained(folder)
     module.postprocessor.save_pretrained(folder)

@@ -148,6 +148,7 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     policy = backbone.build_policy(config)
     if cfg.get("init_from"):
         init_weights(policy, user_path(cfg.init_from, "init_from"))
+    backbone.add_adapters(policy)  # backbone.lora: after the weights it adapts are loaded
     preprocessor, postprocessor = backbone.make_processors(config, datamodule.meta.stats)
     module = OmniVLAModule(
         policy,

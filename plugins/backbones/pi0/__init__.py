@@ -44,6 +44,7 @@ class Pi0Backbone(BackbonePlugin):
     policy_type = POLICY_TYPE
     default_hub_id = "lerobot/pi0_base"
     tuple_fields = ("image_resolution",)
+    lora_parts = ("language_model", "gemma_expert")
 
     def __init__(self, tokenizer: str | None = None, **common: Any) -> None:
         super().__init__(**common)

@@ -27,6 +27,7 @@ class SmolVLABackbone(BackbonePlugin):
     policy_type = POLICY_TYPE
     default_hub_id = "lerobot/smolvla_base"
     tuple_fields = ("resize_imgs_with_padding",)
+    lora_parts = ("text_model", "lm_expert")
 
     def __init__(self, vlm_model_name: str | None = None, **common: Any) -> None:
         super().__init__(**common)
