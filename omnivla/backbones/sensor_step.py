@@ -40,9 +40,9 @@ def pipeline_of(spec: Mapping[str, Any], **live: Any) -> SensorPipeline:
 def raw_frames(
     pipeline: SensorPipeline, observation: Mapping[str, Any], missing_sensor: str
 ) -> tuple[dict[str, np.ndarray], list[str]]:
-    """Each sensor's raw frame from ``observation`` as the drivers deliver it, converted as at recording
-    (e.g. a Lepton's centikelvin -> °C) and back to the plugin's native format; and the sensors it lacks
-    (an error naming both lists unless ``missing_sensor='blank'``)."""
+    """Each sensor's raw frame from ``observation``, as the drivers deliver it or as datasets store it
+    (:meth:`SensorPlugin.as_native`), in the plugin's native format; and the sensors it lacks (an error naming
+    both lists unless ``missing_sensor='blank'``)."""
     expected = sorted(pipeline.sensors)
     provided = sorted(k[len(RAW_KEY_PREFIX) :] for k in observation if k.startswith(RAW_KEY_PREFIX))
     missing = [s for s in expected if s not in provided]
@@ -52,11 +52,7 @@ def raw_frames(
             f"(missing: {missing}; set missing_sensor='blank' to act without them)"
         )
     sensors = pipeline.sensors
-    raw = {
-        s: sensors[s].from_storage(sensors[s].to_storage(np.asarray(observation[RAW_KEY_PREFIX + s])))
-        for s in expected
-        if s not in missing
-    }
+    raw = {s: sensors[s].as_native(observation[RAW_KEY_PREFIX + s]) for s in expected if s not in missing}
     return raw, missing
 
 

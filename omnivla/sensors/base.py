@@ -90,6 +90,16 @@ class SensorPlugin(ABC):
         """Inverse of :meth:`to_storage`."""
         return np.asarray(stored, dtype=np.float32)
 
+    def as_native(self, frame: np.ndarray) -> np.ndarray:
+        """A frame as the driver delivers it, or as datasets store it (float32 of :meth:`raw_spec`'s shape,
+        as lerobot's environment loop passes observations on) -> the native frame, converted as at recording
+        (a stored frame is read back; a native one goes through :meth:`to_storage` first)."""
+        array = np.asarray(frame)
+        spec = self.raw_spec()
+        if array.dtype == np.dtype(spec.dtype) and array.shape == tuple(spec.shape):
+            return self.from_storage(array)
+        return self.from_storage(self.to_storage(array))
+
     @abstractmethod
     def preprocess(self, raw: np.ndarray) -> SensorMap:
         """Native raw frame (the formats of docs/ARCHITECTURE.md, "Sensors") -> SensorMap. Never returns NaN
