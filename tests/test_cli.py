@@ -37,7 +37,9 @@ def test_train_py_runs_and_logs_to_wandb_offline_and_csv(tiny_overrides, tmp_pat
     assert json.loads((run / "metrics.json").read_text())["global_step"] == 3
     assert (run / "policy" / "model.safetensors").exists()
     assert (run / "checkpoints" / "last.ckpt").exists()
-    assert list((run / "wandb").glob("offline-run-*")), "an offline wandb run"
+    (wandb_run,) = (run / "wandb").glob("offline-run-*")  # one offline wandb run, with the pictures
+    media = sorted(p.name.split("_")[0] for p in (wandb_run / "files" / "media" / "images").glob("*.png"))
+    assert media == ["loss", "preview"]
     assert "train/loss" in (run / "csv" / "metrics.csv").read_text().splitlines()[0]
     preview = cv2.imread(str(run / "preview.png"))
     assert preview is not None and preview.shape[1] > 2 * 64  # thermal + RGB columns

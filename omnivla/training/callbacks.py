@@ -10,6 +10,13 @@ import lightning as L
 log = logging.getLogger(__name__)
 
 
+def log_image(trainer: L.Trainer, key: str, path: Path, caption: str) -> None:
+    """``path`` (a PNG) into every logger that takes images (wandb: a media panel beside the scalars)."""
+    for logger in trainer.loggers:
+        if hasattr(logger, "log_image"):
+            logger.log_image(key=key, images=[str(path)], caption=[caption], step=trainer.global_step)
+
+
 def export_policy(module, folder: Path, state_dict: dict | None = None) -> Path:
     """config.json + model.safetensors + pre/post-processor files (with normalisation stats).
 
@@ -71,7 +78,9 @@ class PreviewImages(L.Callback):
         for i in pick_frames(len(dataset), self.rows):
             sample = dataset[i]
             rows.append([to_uint8_hwc(sample[k]) for k in keys])
-        write_png(self.path, contact_sheet(rows, [k.rsplit(".", 1)[-1] for k in keys]))
+        titles = [k.rsplit(".", 1)[-1] for k in keys]
+        write_png(self.path, contact_sheet(rows, titles))
+        log_image(trainer, "preview", self.path, "what the policy sees: " + " | ".join(titles))
 
 
 class PlotMetrics(L.Callback):
@@ -88,3 +97,5 @@ class PlotMetrics(L.Callback):
             for logger in trainer.loggers:
                 logger.save()
             plot_metrics(self.csv_path, self.path)
+            if self.path.exists():
+                log_image(trainer, "loss", self.path, "train/val loss per step")
