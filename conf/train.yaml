@@ -13,6 +13,8 @@ defaults:
   - _self_
   # after _self_, so an experiment can set this file's keys too (eval, init_from, run_name, seed)
   - experiment: null
+  # a hyperparameter search (conf/hparams_search/, Optuna), e.g. hparams_search=tabletop_optuna
+  - hparams_search: null
   - override hydra/job_logging: default
 
 seed: 0
@@ -25,6 +27,9 @@ eval: null
 # Start from the weights of an exported policy folder (<run>/policy), e.g. Table III's pretrained OmniVLA.
 # The architecture is this run's (backbone, sensors, preset) and must match the folder's tensor by tensor.
 init_from: null
+# The metric train.py returns to a sweeper that optimises (hparams_search): a key of the run's metrics.json,
+# e.g. eval/thermal/success_rate when `eval` is set; null: train/loss.
+optimized_metric: null
 # Share the run on the Hugging Face hub when training ends (checked before training starts): hub.push=true
 # hub.repo_id=you/omnivla-thermal uploads the policy folder; hub.dataset_repo_id=you/name also uploads the
 # dataset it trained on. private: a new repo is private unless false.

@@ -139,6 +139,7 @@ RULES = [
     Rule("ci", r"pytest"),
     Rule("sweep", r"python train\.py -m representation=rgb,raw,masked"),  # the one sweep run for real
     Rule("experiments", r"python train\.py -m experiment=<name>"),  # every conf/experiment/*.yaml
+    Rule("search", r"python train\.py -m hparams_search=\S+"),  # Optuna's params are not a grid
     Rule("compose", r"python train\.py -m( \S+)+"),
     Rule("cfg_job", r"python train\.py( \S+)* (preset=paper|data\.repo_id=you/\S+)( \S+)*"),  # needs a hub
     Rule("train", r"python train\.py( \S+)*"),
@@ -367,6 +368,18 @@ def run_now(cmd: DocCommand) -> Outcome:
     argv = [*argv_of(concrete(cmd.text)), "--cfg", "job"]
     p = subprocess.run(argv, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S)
     return Outcome(cmd.text, argv, p.returncode, p.stdout, p.stderr)
+
+
+@pytest.mark.parametrize("cmd", of_kind("search"), ids=ids(of_kind("search")))
+def test_documented_search_composes_with_its_sweeper(cmd):
+    """A hyperparameter search (its trials run for real in tests/test_cluster.py): the search config, the
+    sweeper it names and the metric it maximises compose."""
+    from omnivla.training.entry import eval_config
+
+    cfg = compose_config(argv_of(cmd.text)[3:])
+    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.params, cmd
+    assert cfg.optimized_metric and cfg.eval is not None, cmd
+    eval_config(cfg, Path("job"))
 
 
 @pytest.mark.parametrize("cmd", of_kind("cfg_job"), ids=ids(of_kind("cfg_job")))

@@ -96,7 +96,7 @@ def push(cfg: DictConfig, out_dir: Path, sharing, api) -> None:
 
 
 def run(cfg: DictConfig) -> float | None:
-    """Train one job, then evaluate it when ``eval`` is set; return the final train loss (for sweepers).
+    """Train one job, then evaluate it when ``eval`` is set; return ``optimized_metric`` (for sweepers).
 
     A failure (training or evaluation) is logged and re-raised. Hydra's launcher catches the re-raised
     exception per job, so the other jobs of a multirun still run; the wandb run is closed with a failing
@@ -134,4 +134,13 @@ def run(cfg: DictConfig) -> float | None:
         raise
     _finish_wandb(exit_code=0)
     log.info("done: %s -> %s", {k: round(v, 4) for k, v in metrics.items()}, out_dir)
-    return metrics.get("train/loss")
+    return optimized(metrics, cfg.get("optimized_metric"))
+
+
+def optimized(metrics: dict[str, float], key: str | None) -> float | None:
+    """The value a sweeper optimises: ``optimized_metric`` of the run's metrics (train/loss by default)."""
+    if key is None:
+        return metrics.get("train/loss")
+    if key not in metrics:
+        raise KeyError(f"optimized_metric: '{key}' is not a metric of this run; it has {sorted(metrics)}")
+    return metrics[key]
