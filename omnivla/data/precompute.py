@@ -193,8 +193,13 @@ def precompute(
     batch_size: int = 8,
     episodes: Sequence[int] | None = None,
     progress: bool = True,
+    shard: tuple[int, int] | None = None,
 ) -> PrecomputeResult:
-    """Write (or reuse) the precomputed dataset of ``source`` for ``pipeline``; resumes interrupted runs."""
+    """Write (or reuse) the precomputed dataset of ``source`` for ``pipeline``; resumes interrupted runs.
+
+    ``shard=(k, n)``: only the episodes ``e`` with ``e % n == k`` are computed (into the shared
+    ``<out>.parts``) and nothing is published, so n jobs (one GPU each, e.g. a SLURM array) share the work;
+    a run without ``shard`` then computes whatever is missing and publishes the one dataset."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from omnivla.data.streams import MissingStreamError, check_streams
@@ -222,6 +227,11 @@ def precompute(
     hw = tuple(dataset.meta.features[pipeline.rgb_key]["shape"][:2])
     features = output_features(dataset.meta.features, list(pipeline.sensors), hw, videos)
     episodes = list(range(dataset.meta.total_episodes)) if episodes is None else sorted(set(episodes))
+    if shard is not None:
+        index, count = shard
+        if not 0 <= index < count:
+            raise PrecomputeError(f"--shard {index}/{count}: the shard index must be in 0..{count - 1}")
+        episodes = [ep for ep in episodes if ep % count == index]
     parts_dir = out.with_name(out.name + ".parts")
     parts_dir.mkdir(parents=True, exist_ok=True)
     stamp = parts_dir / "fingerprint"
@@ -231,8 +241,8 @@ def precompute(
         parts_dir.mkdir(parents=True)
     stamp.write_text(fingerprint)
     parts = {ep: parts_dir / f"episode_{ep:06d}.npz" for ep in episodes}
-    for stale in parts_dir.glob("*.partial"):  # an interrupted episode: never read, redone
-        stale.unlink()
+    for part in parts.values():  # an interrupted episode of ours (never another shard's): never read, redone
+        part.with_suffix(".partial").unlink(missing_ok=True)
     done = [ep for ep, p in parts.items() if p.exists()]
     todo = [ep for ep in episodes if ep not in done]
     if done:
@@ -265,6 +275,14 @@ def precompute(
             for ep in todo:
                 compute_episode(reader, ep, pipeline, parts[ep], batch_size, bar)
         seconds = time.perf_counter() - t0
+        if shard is not None:
+            log.info(
+                "shard %d/%d: %d episodes in %s; a run without --shard publishes",
+                *shard,
+                len(parts),
+                parts_dir,
+            )
+            return PrecomputeResult(out, repo_id, fingerprint, n_frames, seconds, len(done))
         write_aside(out, publish)
         shutil.rmtree(parts_dir, ignore_errors=True)
     except OSError as exc:
@@ -285,6 +303,17 @@ def precompute(
 
 
 # ---- command line ------------------------------------------------------------------------------------
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"K/N"`` -> (K, N), e.g. ``--shard $SLURM_ARRAY_TASK_ID/8``."""
+    try:
+        index, count = (int(v) for v in text.split("/"))
+    except ValueError as exc:
+        raise PrecomputeError(f"--shard must be K/N (e.g. 0/4), got '{text}'") from exc
+    if count < 1 or not 0 <= index < count:
+        raise PrecomputeError(f"--shard {text}: N must be >= 1 and K in 0..{max(count - 1, 0)}")
+    return index, count
+
+
 def compose_train_config(overrides: Sequence[str]):
     """conf/train.yaml with these overrides: the same groups and options as ``python train.py``."""
     from hydra import compose, initialize_config_dir
@@ -304,7 +333,11 @@ def main(argv: Sequence[str] | None = None) -> PrecomputeResult:
     parser.add_argument("--images", action="store_true", help="store PNG image features instead of videos")
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--episodes", type=str, default=None, help="comma-separated source episodes")
+    parser.add_argument(
+        "--shard", type=str, default=None, help="K/N: compute episodes e with e %% N == K, publish nothing"
+    )
     args, overrides = parser.parse_known_args(argv)
+    shard = parse_shard(args.shard) if args.shard else None
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from omnivla.data.sources import resolve_source
 
@@ -315,9 +348,19 @@ def main(argv: Sequence[str] | None = None) -> PrecomputeResult:
     source = resolve_source(cfg.data, cfg.sensor)
     episodes = [int(e) for e in args.episodes.split(",")] if args.episodes else None
     result = precompute(
-        source.repo_id, source.root, pipeline, args.out, not args.images, args.batch_size, episodes
+        source.repo_id,
+        source.root,
+        pipeline,
+        args.out,
+        not args.images,
+        args.batch_size,
+        episodes,
+        shard=shard,
     )
     print(f"precomputed {result.frames} frames in {result.seconds:.1f}s: {result.frames_per_s:.1f} frames/s")
+    if shard is not None:
+        print(f"shard {shard[0]}/{shard[1]} done; when all are, the same command without --shard publishes")
+        return result
     print(
         f"dataset: {result.root} (repo_id {result.repo_id}); train with data=lerobot data.root={result.root} "
         f"data.repo_id={result.repo_id} and the same sensor/segmenter/prompter/representation overrides"

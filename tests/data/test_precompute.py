@@ -227,3 +227,37 @@ def test_the_prompter_is_asked_once_per_episode_and_its_phrases_segment_every_fr
     assert [manifest["episodes"][str(e)]["phrases"] for e in range(3)] == [
         {"thermal": [f"thing {k}"]} for k in (1, 2, 3)
     ]
+
+
+def test_shards_compute_their_episodes_and_a_final_run_publishes_the_same_dataset(
+    source, tmp_path, monkeypatch
+):
+    """Two jobs with --shard 0/2 and 1/2 (as a SLURM array would run them) split the episodes and publish
+    nothing; the run without --shard computes nothing more and publishes what one run would have."""
+    repo_id, root = source
+    out = tmp_path / "sharded"
+    computed: list[int] = []
+    real = pc.compute_episode
+
+    def counting(reader, episode, *args, **kwargs):
+        computed.append(episode)
+        return real(reader, episode, *args, **kwargs)
+
+    monkeypatch.setattr(pc, "compute_episode", counting)
+    for k in (0, 1):
+        result = pc.precompute(repo_id, root, pipeline(), out, videos=False, progress=False, shard=(k, 2))
+        assert not out.exists()  # a shard publishes nothing
+    assert computed == [0, 2, 1]  # shard 0: episodes 0 and 2; shard 1: episode 1
+    result = pc.precompute(repo_id, root, pipeline(), out, videos=False, progress=False)
+    assert computed == [0, 2, 1] and result.resumed_episodes == 3 and result.frames == 0
+    single = pc.precompute(repo_id, root, pipeline(), tmp_path / "single", videos=False, progress=False)
+    sharded_rows, single_rows = (
+        read(r.root, r.repo_id).hf_dataset.with_format("numpy") for r in (result, single)
+    )
+    key = precomputed_key("thermal", "masked")
+    for i in (0, 7, 14):
+        np.testing.assert_array_equal(np.array(sharded_rows[i][key]), np.array(single_rows[i][key]))
+    with pytest.raises(pc.PrecomputeError, match="K/N"):
+        pc.parse_shard("2")
+    with pytest.raises(pc.PrecomputeError, match="0..1"):
+        pc.parse_shard("2/2")
