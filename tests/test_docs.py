@@ -151,6 +151,7 @@ RULES = [
     Rule("calibrate", r"python -m omnivla\.calibrate \S+\.yaml -o \S+\.yaml"),
     Rule("precompute", r"python -m omnivla\.data\.precompute <train overrides>"),
     Rule("lerobot_view", r"python -m omnivla\.data\.lerobot_view <train overrides> --out \S+"),
+    Rule("view", r"python -m omnivla\.view <train overrides> --episode \d+ --save \S+\.rrd"),
     # a bare mention of a tool (a table cell): checked by the tool's first full documented command
     Rule("bare", r"python (evaluate\.py|-m omnivla\.eval\.report|-m omnivla\.sim\.record)"),
 ]
@@ -658,6 +659,16 @@ class Runner:
 
         return Job(after=[PLAIN], argv=lambda deps: words, check=check)
 
+    def _view(self, text: str) -> Job:
+        """`<train overrides>`: the main run's tiny data; the recording goes into the workspace."""
+        words = argv_of(text.replace("<train overrides>", shlex.join(self.tiny)))
+        recording = self.ws / words[words.index("--save") + 1]
+
+        def check(outcome: Outcome) -> None:
+            assert recording.is_file() and recording.stat().st_size > 0, outcome.stdout[-2000:]
+
+        return Job(after=[PLAIN], argv=lambda deps: words, check=check)
+
 
 @pytest.fixture(scope="module")
 def runner(request, tiny_overrides, tmp_path_factory) -> Iterator[Runner]:
@@ -685,6 +696,7 @@ RUN_KINDS = (
     "calibrate",
     "precompute",
     "lerobot_view",
+    "view",
     "bare",
 )
 

@@ -18,6 +18,7 @@ import argparse
 import errno
 import json
 import logging
+import os
 import shutil
 import sys
 import time
@@ -31,7 +32,7 @@ from tqdm.auto import tqdm
 
 from omnivla.data.frames import AUTO_COLUMNS, FrameReader
 from omnivla.data.precomputed import MANIFEST, PrecomputeError, read_manifest
-from omnivla.files import write_aside
+from omnivla.files import exclusive, write_aside
 from omnivla.perception.pipeline import SensorPipeline
 from omnivla.perception.samples import PRECOMPUTED_PREFIX, precomputed_key
 
@@ -123,7 +124,7 @@ def compute_episode(
             bar.update(len(batch))
     arrays = {key: np.stack(v) for key, v in images.items()}
     arrays["phrases.json"] = np.frombuffer(json.dumps(phrases or {}).encode(), dtype=np.uint8)
-    tmp = part.with_suffix(".partial")
+    tmp = part.with_suffix(f".{os.getpid()}.partial")  # another job on the same episode writes its own
     try:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
@@ -143,6 +144,19 @@ def _render_into(
         for name in pipeline.sensors:
             images.setdefault(precomputed_key(name, "raw"), []).append(r.raw[name])
             images.setdefault(precomputed_key(name, "masked"), []).append(r.masked[name])
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (its partial episode is still being written)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def load_part(part: Path) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
@@ -241,8 +255,9 @@ def precompute(
         parts_dir.mkdir(parents=True)
     stamp.write_text(fingerprint)
     parts = {ep: parts_dir / f"episode_{ep:06d}.npz" for ep in episodes}
-    for part in parts.values():  # an interrupted episode of ours (never another shard's): never read, redone
-        part.with_suffix(".partial").unlink(missing_ok=True)
+    for stale in parts_dir.glob("*.partial"):  # an interrupted job's episode: never read, redone
+        if not _alive(int(stale.suffixes[-2].lstrip(".")) if len(stale.suffixes) > 1 else -1):
+            stale.unlink(missing_ok=True)
     done = [ep for ep, p in parts.items() if p.exists()]
     todo = [ep for ep in episodes if ep not in done]
     if done:
@@ -283,7 +298,9 @@ def precompute(
                 parts_dir,
             )
             return PrecomputeResult(out, repo_id, fingerprint, n_frames, seconds, len(done))
-        write_aside(out, publish)
+        with exclusive(out):  # a job that shares the output waits, then finds the dataset published
+            if not (out / "meta" / "info.json").exists():
+                write_aside(out, publish)
         shutil.rmtree(parts_dir, ignore_errors=True)
     except OSError as exc:
         if exc.errno == errno.ENOSPC:

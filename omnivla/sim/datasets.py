@@ -8,7 +8,6 @@ complete, so an interrupted generation leaves nothing a later run would read.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import logging
@@ -16,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 
-from omnivla.files import write_aside
+from omnivla.files import exclusive, write_aside
 from omnivla.perception.segmenter import OBJECT_LABELS_KEY
 from omnivla.sensors.rig import build_rig, code_version
 
@@ -74,9 +73,7 @@ def ensure_generated(
     root = Path(data_dir).expanduser().resolve() / f"{name}_{tag}"
     if (root / "meta" / "info.json").exists():
         return repo_id, root
-    root.parent.mkdir(parents=True, exist_ok=True)
-    with open(root.with_name(root.name + ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with exclusive(root):
         if not (root / "meta" / "info.json").exists():
             log.info("generating %s into %s", name, root)
             write_aside(root, lambda tmp: write(tmp, repo_id))
