@@ -13,13 +13,14 @@ from tests.conftest import ROOT
 LAYERS: list[tuple[str, ...]] = [
     ("omnivla.config_utils", "omnivla.paths", "omnivla.registry", "omnivla.files", "omnivla.plots"),
     ("omnivla.sensors", "omnivla_plugins.sensors"),
+    ("omnivla.drivers",),
     ("omnivla.perception", "omnivla_plugins.segmenters", "omnivla_plugins.prompters"),
     ("omnivla.backbones", "omnivla_plugins.backbones"),
     ("omnivla.sim",),
     ("omnivla.data",),
     ("omnivla.inference",),
     ("omnivla.eval",),
-    ("omnivla.training", "omnivla.preview", "omnivla.calibrate"),
+    ("omnivla.training", "omnivla.preview", "omnivla.view", "omnivla.calibrate"),
 ]
 
 
