@@ -6,6 +6,7 @@
 mmwave:
   plugin: mmwave
   board: null         # iwr6843isk | iwr6843aop | /path/board.yaml (geometry + chirp profile)
+  chirp_cfg: null     # /path/profile.cfg: the TI mmWave SDK .cfg the radar runs (its chirp profile wins over the board's)
   n_tx: null
   n_rx: null
   n_chirps: null

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from omnivla.drivers.ti_cfg import RadarProfile
+from omnivla.sensors.ti_cfg import RadarProfile
 
 CONFIG_PORT = 4096
 DATA_PORT = 4098

@@ -11,7 +11,9 @@ conjugated before beamforming.
 
 Geometry: the synthetic rig's default is n_rx receivers along x and n_tx transmitters along y, λ/2 apart (a
 planar virtual array). ``board: iwr6843isk | iwr6843aop | <path.yaml>`` loads real geometry and the chirp
-profile (omnivla/sensors/boards/); explicit arguments override the board.
+profile (omnivla/sensors/boards/); ``chirp_cfg: <path.cfg>`` takes the chirp profile from the TI mmWave SDK
+``.cfg`` the radar runs (the same file configures the radar and the beamformer); explicit arguments override
+both.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from omnivla.paths import user_path
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec, SensorMap
 from omnivla.sensors.beamforming import (
@@ -39,6 +42,7 @@ from omnivla.sensors.calibration import load_calibration
 from omnivla.sensors.colormaps import make_colormap
 from omnivla.sensors.fmcw import ChirpProfile, Occluder, fmcw_frame
 from omnivla.sensors.scene import Scene, world_to_array
+from omnivla.sensors.ti_cfg import load_cfg
 
 log = logging.getLogger(__name__)
 
@@ -129,9 +133,14 @@ class MmWaveRadar(CalibratedSensor):
         colormap: str = "jet",
         nan_color: Sequence[int] = (0, 0, 0),
         calibration: Mapping[str, Any] | str | Path = DEFAULT_CALIBRATION,
+        chirp_cfg: str | Path | None = None,
     ) -> None:
         given = {k: v for k, v in locals().items() if k in _RIG}
         board_fields = load_board(board, "radar") if board is not None else {}
+        if chirp_cfg is not None:  # the TI .cfg the radar runs: its chirp profile over the board's
+            board_fields = (
+                board_fields | load_cfg(user_path(chirp_cfg, "sensor.mmwave.chirp_cfg")).sensor_params()
+            )
         unknown = set(board_fields) - set(_RIG)
         if unknown:
             raise ValueError(f"board '{board}': unknown field(s) {sorted(unknown)}; allowed: {sorted(_RIG)}")

@@ -20,9 +20,9 @@ from omnivla.drivers.dca1000 import (
     decode_frame,
     encode_frame,
 )
-from omnivla.drivers.ti_cfg import ChirpConfigError, RadarProfile, parse_cfg
 from omnivla.registry import SENSORS
 from omnivla.sensors.rig import build_rig
+from omnivla.sensors.ti_cfg import ChirpConfigError, RadarProfile, parse_cfg
 from omnivla.sim.tabletop import TabletopSim
 
 # an IWR6843ISK-style 3-TX TDM profile (TX0, TX2, TX1 per loop, as TI's 3D demo configurations fire them)
@@ -183,3 +183,18 @@ def test_an_absent_board_is_a_clear_error():
             driver.start()
     finally:
         driver.close()
+
+
+def test_the_radar_plugin_takes_its_chirp_profile_from_the_cfg_the_radar_runs(tmp_path):
+    cfg = tmp_path / "isk.cfg"
+    cfg.write_text(CFG)
+    radar = SENSORS.build("mmwave", board="iwr6843isk", chirp_cfg=str(cfg))
+    profile = parse_cfg(CFG)
+    assert radar.raw_spec().shape == (3, 4, profile.n_loops, profile.n_samples, 2)
+    assert radar.profile.slope_hz_per_s == pytest.approx(166e12) and radar.start_freq_hz == pytest.approx(
+        60e9
+    )
+    explicit = SENSORS.build("mmwave", board="iwr6843isk", chirp_cfg=str(cfg), n_chirps=8)
+    assert explicit.n_chirps == 8  # an explicit argument still wins
+    with pytest.raises(ChirpConfigError, match="no such .cfg file"):
+        SENSORS.build("mmwave", board="iwr6843isk", chirp_cfg=str(tmp_path / "missing.cfg"))
