@@ -10,6 +10,7 @@ with padding to its input resolution, as lerobot does.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -50,6 +51,8 @@ class OmniVLAPolicy:
         #: checkpoint does not use are ignored
         self.last_flags: dict[str, list[str]] = {}
         self.last_images: dict[str, np.ndarray] = {}
+        #: seconds of each stage of the last observation: the sensor pipeline's steps, then "policy"
+        self.last_timings: dict[str, float] = {}
 
     @classmethod
     def from_pretrained(
@@ -91,7 +94,8 @@ class OmniVLAPolicy:
         raw, missing = raw_frames(self.pipeline, observation, self.missing_sensor)
         self.last_flags = {"blank_sensors": missing} if missing else {}
         task = str(observation["task"])
-        images = self.pipeline.images(rgb, raw, task, observation)  # a missing sensor's image is blank
+        self.last_timings = {}
+        images = self.pipeline.images(rgb, raw, task, observation, self.last_timings)  # missing: blank
         self.last_images = images  # what the policy saw besides the cameras (videos, debugging)
         batch: dict[str, Any] = {"task": [task]}
         for key in self.camera_keys:
@@ -110,10 +114,13 @@ class OmniVLAPolicy:
     @torch.no_grad()
     def predict_action_chunk(self, observation: Mapping[str, Any]) -> np.ndarray:
         """(chunk, action_dim) unnormalised actions for this observation."""
-        batch = self.preprocessor(self._batch(observation))
+        batch = self._batch(observation)
+        start = time.perf_counter()
         with self._autocast():
-            actions = self.policy.predict_action_chunk(batch)
-        return self.postprocessor(actions.float())[0].cpu().numpy()
+            actions = self.policy.predict_action_chunk(self.preprocessor(batch))
+        chunk = self.postprocessor(actions.float())[0].cpu().numpy()
+        self.last_timings["policy"] = time.perf_counter() - start
+        return chunk
 
     @torch.no_grad()
     def select_action(self, observation: Mapping[str, Any]) -> np.ndarray:

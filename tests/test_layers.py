@@ -20,7 +20,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("omnivla.data",),
     ("omnivla.inference",),
     ("omnivla.eval",),
-    ("omnivla.training", "omnivla.preview", "omnivla.view", "omnivla.calibrate"),
+    ("omnivla.training", "omnivla.preview", "omnivla.view", "omnivla.calibrate", "omnivla.deploy"),
 ]
 
 

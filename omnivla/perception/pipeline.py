@@ -215,15 +215,22 @@ class SensorPipeline:
         return self.render_batch([rgb], [raw], [task], [observation], masks=masks, full_maps=full_maps)[0]
 
     def images(
-        self, rgb: np.ndarray, raw: Mapping[str, np.ndarray], task: str, observation: Mapping | None = None
+        self,
+        rgb: np.ndarray,
+        raw: Mapping[str, np.ndarray],
+        task: str,
+        observation: Mapping | None = None,
+        timings: dict[str, float] | None = None,
     ) -> dict[str, np.ndarray]:
         """uint8 (H, W, 3) image per sensor for this representation (empty for ``rgb``); a sensor missing from
         ``raw`` gets a blank image (:class:`~omnivla.perception.steps.BlankMissing`).
 
-        ``masked`` computes the sensor images inside the masks' bounding boxes only (same pixels)."""
+        ``masked`` computes the sensor images inside the masks' bounding boxes only (same pixels); ``timings``
+        gets each step's seconds (``Calibrate`` includes the sensors' preprocessing, e.g. beamforming)."""
         if not self.image_steps:
             return {}
-        frames = run(self.image_steps, Frames.of([rgb], [raw], [task], [observation], full_maps=False))
+        frames = Frames.of([rgb], [raw], [task], [observation], full_maps=False)
+        frames = run(self.image_steps, frames, timings)
         return frames.images[0]
 
     def raw_frames(self, sample: Mapping[str, Any]) -> dict[str, np.ndarray]:

@@ -7,6 +7,7 @@ reconfigures a step, and every caller (training, precompute, previews, inference
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -68,9 +69,14 @@ class Step(Protocol):
     def __call__(self, frames: Frames) -> Frames: ...
 
 
-def run(steps: Sequence[Step], frames: Frames) -> Frames:
+def run(steps: Sequence[Step], frames: Frames, timings: dict[str, float] | None = None) -> Frames:
+    """The steps in order; ``timings`` (if given) gets each step's seconds under its class name."""
     for step in steps:
+        start = time.perf_counter()
         frames = step(frames)
+        if timings is not None:
+            name = type(step).__name__
+            timings[name] = timings.get(name, 0.0) + time.perf_counter() - start
     return frames
 
 
