@@ -98,18 +98,10 @@ def main(argv: Sequence[str] | None = None) -> list[Path]:
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--out", type=Path, default=Path("preview"))
     args, overrides = parser.parse_known_args(argv)
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from omnivla.data.configured import configured
 
-    from omnivla.data.precompute import compose_train_config
-    from omnivla.data.sources import resolve_source
-
-    cfg = compose_train_config(overrides)
-    pipeline = SensorPipeline.from_config(
-        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
-    )
-    pipeline.segmenter.preflight()
-    source = resolve_source(cfg.data, cfg.sensor)
-    dataset = LeRobotDataset(source.repo_id, root=source.root, revision=source.revision)
+    run = configured(overrides, preflight=True)
+    pipeline, dataset = run.pipeline, run.dataset()
     paths = []
     for name, sheet in sheets(dataset, pipeline, pick_frames(len(dataset), args.frames)).items():
         paths.append(write_png(args.out / f"preview_{name}.png", sheet))

@@ -57,19 +57,11 @@ def main(argv: Sequence[str] | None = None) -> Path | None:
         import rerun as rr
     except ImportError as exc:
         raise SystemExit('python -m omnivla.view needs rerun-sdk: pip install -e ".[viz]"') from exc
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
+    from omnivla.data.configured import configured
     from omnivla.data.frames import FrameReader
-    from omnivla.data.precompute import compose_train_config
-    from omnivla.data.sources import resolve_source
 
-    cfg = compose_train_config(overrides)
-    pipeline = SensorPipeline.from_config(
-        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
-    )
-    pipeline.segmenter.preflight()
-    source = resolve_source(cfg.data, cfg.sensor)
-    dataset = LeRobotDataset(source.repo_id, root=source.root, revision=source.revision)
+    run = configured(overrides, preflight=True)
+    pipeline, source, dataset = run.pipeline, run.source, run.dataset()
     if not 0 <= args.episode < dataset.meta.total_episodes:
         raise SystemExit(
             f"--episode {args.episode}: the dataset has episodes 0..{dataset.meta.total_episodes - 1}"

@@ -153,7 +153,7 @@ RULES = [
     Rule("lerobot_view", r"python -m omnivla\.data\.lerobot_view <train overrides> --out \S+"),
     Rule("view", r"python -m omnivla\.view <train overrides> --episode \d+ --save \S+\.rrd"),
     # a bare mention of a tool (a table cell): checked by the tool's first full documented command
-    Rule("bare", r"python (evaluate\.py|-m omnivla\.eval\.report|-m omnivla\.sim\.record)"),
+    Rule("bare", r"python (evaluate\.py|-m omnivla\.eval\.report|-m omnivla\.sim\.record|-m omnivla\.view)"),
 ]
 
 

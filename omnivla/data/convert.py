@@ -137,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
     parser.add_argument("--out-repo-id", default=None)
     args, overrides = parser.parse_known_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    from omnivla.data.precompute import compose_train_config
+    from omnivla.data.configured import compose_train_config
     from omnivla.registry import SENSORS, build_plugin
 
     cfg = compose_train_config(overrides)

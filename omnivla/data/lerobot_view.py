@@ -120,16 +120,12 @@ def main(argv: Sequence[str] | None = None) -> LerobotView:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from omnivla.data.precompute import compose_train_config, precompute
-    from omnivla.data.sources import resolve_source
-    from omnivla.perception.pipeline import SensorPipeline
+    from omnivla.data.configured import configured
+    from omnivla.data.precompute import precompute
 
-    cfg = compose_train_config(overrides)
-    pipeline = SensorPipeline.from_config(
-        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
-    )
-    source = resolve_source(cfg.data, cfg.sensor)
-    source_root = Path(LeRobotDataset(source.repo_id, root=source.root).root)
+    run = configured(overrides)
+    pipeline, source = run.pipeline, run.source
+    source_root = Path(run.dataset().root)
     mode = pipeline.mode
     if mode == "rgb":
         repo_id, root, tag = source.repo_id, source_root, "rgb"

@@ -331,17 +331,6 @@ def parse_shard(text: str) -> tuple[int, int]:
     return index, count
 
 
-def compose_train_config(overrides: Sequence[str]):
-    """conf/train.yaml with these overrides: the same groups and options as ``python train.py``."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    conf = Path(__file__).resolve().parents[2] / "conf"
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        return compose("train", overrides=list(overrides))
-
-
 def main(argv: Sequence[str] | None = None) -> PrecomputeResult:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], prog="python -m omnivla.data.precompute"
@@ -356,13 +345,10 @@ def main(argv: Sequence[str] | None = None) -> PrecomputeResult:
     args, overrides = parser.parse_known_args(argv)
     shard = parse_shard(args.shard) if args.shard else None
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    from omnivla.data.sources import resolve_source
+    from omnivla.data.configured import configured
 
-    cfg = compose_train_config(overrides)
-    pipeline = SensorPipeline.from_config(
-        cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
-    )
-    source = resolve_source(cfg.data, cfg.sensor)
+    run = configured(overrides)
+    pipeline, source = run.pipeline, run.source
     episodes = [int(e) for e in args.episodes.split(",")] if args.episodes else None
     result = precompute(
         source.repo_id,
