@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -244,6 +245,31 @@ def test_cli_writes_the_report_where_asked(table1_runs, tmp_path):
         "report.json",
         "table1_representation_success.png",
     }
+
+
+def test_the_report_logs_its_plots_to_a_wandb_run(table1_runs, tmp_path):
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnivla.eval.report",
+            str(table1_runs),
+            "-o",
+            str(tmp_path / "rep"),
+            "--wandb",
+            "offline",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "WANDB_MODE": "offline"},
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    (run,) = (tmp_path / "rep" / "wandb").glob("offline-run-*")
+    images = [p.relative_to(run / "files" / "media" / "images") for p in run.rglob("*.png")]
+    assert [p.parent.name for p in images] == ["report"] and images[0].name.startswith(
+        "table1_representation"
+    )
 
 
 def test_a_failed_or_unfinished_cell_is_shown_in_the_table_not_dropped(tmp_path):

@@ -538,10 +538,30 @@ def write_report(root: str | Path, out_dir: str | Path | None = None) -> Path:
     return out / "report.md"
 
 
+def log_to_wandb(report_md: Path, mode: str, project: str = "omnivla") -> Path:
+    """The report's plots (as images) and report.md into a wandb run of their own (``job_type=report``),
+    beside the sweep's training runs; ``mode`` offline keeps it in ``<report>/wandb`` for ``wandb sync``."""
+    import wandb
+
+    out = report_md.parent
+    run = wandb.init(
+        project=project, name=f"report-{out.parent.name}", job_type="report", dir=str(out), mode=mode
+    )
+    try:
+        run.log({f"report/{png.stem}": wandb.Image(str(png)) for png in sorted(out.glob("*.png"))})
+        run.summary["report"] = report_md.read_text()
+    finally:
+        run.finish()
+    return Path(run.dir)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m omnivla.eval.report", description=__doc__.split("\n")[0])
     parser.add_argument("root", help="a multirun/<date>/<time> folder, or outputs/ (searched recursively)")
     parser.add_argument("-o", "--out", default=None, help="report folder (default: <root>/report)")
+    parser.add_argument(
+        "--wandb", choices=("offline", "online"), default=None, help="also log the plots to a wandb run"
+    )
     args = parser.parse_args(argv)
     try:
         path = write_report(args.root, args.out)
@@ -549,6 +569,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(f"error: {exc}")
     print(path.read_text())
     print(f"written: {path} (+ report.json, plots)")
+    if args.wandb:
+        print(f"wandb ({args.wandb}): {log_to_wandb(path, args.wandb)}")
 
 
 if __name__ == "__main__":
