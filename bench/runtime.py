@@ -19,29 +19,18 @@ import numpy as np
 
 def tiny_policy(work: Path):
     """A tiny OmniVLA policy (thermal, masked, the oracle segmenter), built and exported as training does."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import open_dict, read_write
-
+    from omnivla.data.configured import compose_run_config
     from omnivla.inference import OmniVLAPolicy
     from omnivla.training.callbacks import export_policy
     from omnivla.training.train import build
 
-    conf = Path(__file__).resolve().parents[1] / "conf"
     overrides = [
         f"data.dir={work / 'data'}",
         "data.episodes_per_task=2",
         "data.episode_length=12",
         "logger=csv",
     ]
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose("train", overrides=overrides, return_hydra_config=True)
-    with read_write(cfg), open_dict(cfg):
-        cfg.hydra.runtime.output_dir = str(work / "run")
-    HydraConfig.instance().set_config(cfg)
-    module, _ = build(cfg)
+    module, _ = build(compose_run_config(overrides, work / "run"))
     return OmniVLAPolicy.from_pretrained(export_policy(module, work / "run" / "policy"))
 
 

@@ -76,16 +76,11 @@ def bench_mujoco(episodes: int, size: int, names: list[str]) -> dict:
 def bench_eval(trials: int, max_steps: int) -> dict:
     """Tiny SmolVLA trained briefly on MuJoCo demos (sensor=all), then the whole evaluation timed."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import open_dict, read_write
-
+    from omnivla.data.configured import compose_run_config
     from omnivla.eval.evaluate import evaluate
     from omnivla.training.entry import eval_config
     from omnivla.training.train import train
 
-    conf = Path(__file__).resolve().parents[1] / "conf"
     work = Path(tempfile.mkdtemp(prefix="bench_eval_"))
     overrides = [
         "data=mujoco",
@@ -99,12 +94,7 @@ def bench_eval(trials: int, max_steps: int) -> dict:
         "logger=csv",
         f"eval={{task: all, trials: {trials}, videos: 0, sim: mujoco, max_steps: {max_steps}}}",
     ]
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose("train", overrides=overrides, return_hydra_config=True)
-    with read_write(cfg), open_dict(cfg):
-        cfg.hydra.runtime.output_dir = str(work / "run")
-    HydraConfig.instance().set_config(cfg)
+    cfg = compose_run_config(overrides, work / "run")
     train(cfg, work / "run")
     eval_cfg = eval_config(cfg, work / "run")  # conf/evaluate.yaml + cfg.eval, as a training job's
     start = time.perf_counter()

@@ -80,10 +80,6 @@ def add_adapters(policy: nn.Module, settings: LoraSettings, parts: Sequence[str]
     return targets
 
 
-def has_adapters(state: Mapping[str, torch.Tensor]) -> bool:
-    return any(LORA_MARK in key for key in state)
-
-
 def merged_state_dict(state: Mapping[str, torch.Tensor], scaling: float) -> dict[str, torch.Tensor]:
     """A state dict with adapters -> the plain model's: each adapted weight W + (B @ A) * scaling under its
     original name, the adapters dropped."""

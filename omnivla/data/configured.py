@@ -25,6 +25,23 @@ def compose_train_config(overrides: Sequence[str]):
         return compose("train", overrides=list(overrides))
 
 
+def compose_run_config(overrides: Sequence[str], run_dir: str | Path):
+    """As :func:`compose_train_config`, with Hydra's runtime fields set as for a run in ``run_dir``, so code
+    that reads them (``training.train``, ``HydraConfig.get()``) runs outside ``train.py`` (benchmarks)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import open_dict, read_write
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=list(overrides), return_hydra_config=True)
+    with read_write(cfg), open_dict(cfg):
+        cfg.hydra.runtime.output_dir = str(run_dir)
+    HydraConfig.instance().set_config(cfg)
+    return cfg
+
+
 @dataclass(frozen=True)
 class Configured:
     cfg: Any

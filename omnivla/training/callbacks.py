@@ -23,12 +23,13 @@ def export_policy(module, folder: Path, state_dict: dict | None = None) -> Path:
     ``state_dict``: the policy's full weights when they are sharded (FSDP) and were gathered by the caller.
     LoRA adapters are merged into the weights, so the folder loads without peft.
     """
-    from omnivla.backbones.lora import has_adapters, merged_state_dict
+    from omnivla.backbones.lora import merged_state_dict
 
     folder.mkdir(parents=True, exist_ok=True)
-    state = module.policy.state_dict() if state_dict is None else state_dict
-    if has_adapters(state):
-        state_dict = merged_state_dict(state, module.policy.lora_scaling)
+    scaling = getattr(module.policy, "lora_scaling", None)  # set by BackbonePlugin.add_adapters
+    if scaling is not None:
+        state = module.policy.state_dict() if state_dict is None else state_dict
+        state_dict = merged_state_dict(state, scaling)
     module.policy.save_pretrained(folder, state_dict=state_dict)
     module.preprocessor.save_pretrained(folder)
     module.postprocessor.save_pretrained(folder)
