@@ -12,12 +12,13 @@ from typing import Any
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from omnivla.data.configured import CONF
 from omnivla.eval.metrics import METRIC_KEYS
 
 log = logging.getLogger("omnivla")
 
 # conf/evaluate.yaml gives the evaluation defaults, so `eval:` in a training run means what evaluate.py means
-EVALUATE_YAML = Path(__file__).resolve().parents[2] / "conf" / "evaluate.yaml"
+EVALUATE_YAML = CONF / "evaluate.yaml"
 
 
 def _finish_wandb(exit_code: int) -> None:
