@@ -63,12 +63,14 @@ def test_experiment_configs_compose(experiment, tmp_path):
 
 
 def test_every_yaml_is_reachable():
-    """Each YAML is the main config or an option of a group conf/train.yaml's defaults list names (Hydra's
-    own groups, e.g. hydra/launcher, included)."""
+    """Each YAML is a main config (train, evaluate, record, deploy) or an option of a group one of their
+    defaults lists names (Hydra's own groups, e.g. hydra/launcher, included)."""
     import yaml
 
-    defaults = yaml.safe_load((CONF / "train.yaml").read_text())["defaults"]
-    named = {next(iter(d)).removeprefix("override ") for d in defaults if isinstance(d, dict)}
+    named = set()
+    for main in ("train", "record", "deploy"):
+        defaults = yaml.safe_load((CONF / f"{main}.yaml").read_text())["defaults"]
+        named |= {next(iter(d)).removeprefix("override ") for d in defaults if isinstance(d, dict)}
     for path in CONF.rglob("*.yaml"):
         group = path.parent.relative_to(CONF).as_posix()
         assert path.parent == CONF or group in named or group.startswith("hydra/"), Path(path)

@@ -142,10 +142,14 @@ RULES = [
     Rule("search", r"python train\.py -m hparams_search=\S+"),  # Optuna's params are not a grid
     Rule("compose", r"python train\.py -m( \S+)+"),
     Rule("cfg_job", r"python train\.py( \S+)* (preset=paper|data\.repo_id=you/\S+)( \S+)*"),  # needs a hub
+    Rule("cfg_job", r"python (record|deploy)\.py( \S+)* robot=so101( .+)*"),  # needs the arm
+    Rule("train_recorded", r"python train\.py data=lerobot data\.repo_id=omnivla/recorded( \S+)*"),
     Rule("train", r"python train\.py( \S+)*"),
     Rule("train", r"python train\.py eval='\{[^']*\}'"),
     Rule("evaluate", r"python evaluate\.py checkpoint=outputs/(\.\.\.|<date>/<time>_[\w-]+)/policy( \S+)*"),
     Rule("record", r"python -m omnivla\.sim\.record( \S+=\S+)+"),
+    Rule("record_arm", r"python record\.py( \S+)*"),
+    Rule("deploy", r"python deploy\.py checkpoint=outputs/\.\.\./policy( \S+)*"),
     Rule("report", r"python -m omnivla\.eval\.report (multirun/\S*|outputs/|<sweep folder>)( -o \S+)?"),
     Rule("preview", r"python -m omnivla\.preview"),
     Rule("calibrate", r"python -m omnivla\.calibrate \S+\.yaml -o \S+\.yaml"),
@@ -590,6 +594,56 @@ class Runner:
 
         return Job(argv=lambda deps: words, check=check)
 
+    def _record_arm(self, text: str) -> Job:
+        """The simulated arm with its scripted expert: 1 s episodes of 32 x 32 images, no keyboard."""
+        words = [*argv_of(text), "dataset.episode_time_s=1", "robot.image_size=[32,32]", "keyboard=false"]
+        words.append(f"hydra.run.dir=outputs/record/{DATE}/{TIME}")
+        root = self.ws / next(w.split("=", 1)[1] for w in words if w.startswith("dataset.root="))
+
+        def check(outcome: Outcome) -> None:
+            info = json.loads((root / "meta" / "info.json").read_text())
+            episodes = next((int(w.split("=")[1]) for w in words if w.startswith("dataset.num_episodes=")), 2)
+            assert info["total_episodes"] == episodes and "streams.thermal" in info["features"], info
+            assert not root.with_name(root.name + ".partial").exists()
+
+        return Job(argv=lambda deps: words, check=check)
+
+    def _train_recorded(self, text: str) -> Job:
+        """Training on the dataset the documented `python record.py` wrote (2 steps)."""
+        record = next((c.text for c in of_kind("record_arm")), "")
+        assert record, f"{text}: no documented `python record.py ...` writes its dataset"
+        slot = f"10-02-{len(self._train_slots):02d}"
+        self._train_slots[text] = slot
+        words = argv_of(text) + [
+            "preset=smoke",
+            "train.max_steps=2",
+            "train.batch_size=2",
+            "logger=csv",
+            f"hydra.run.dir=outputs/{DATE}/{slot}_${{run_name}}",
+        ]
+
+        def check(outcome: Outcome) -> None:
+            assert outcome.run_dir is not None and (outcome.run_dir / "policy" / "model.safetensors").is_file()
+
+        return Job(after=[record], argv=lambda deps: words, check=check)
+
+    def _deploy(self, text: str) -> Job:
+        """The policy trained on the recorded dataset drives the simulated arm for 1 s."""
+        source = next((c.text for c in of_kind("train_recorded")), "")
+        assert source, f"{text}: no documented `python train.py data=lerobot ...` trains its policy"
+        out = f"outputs/deploy/{DATE}/{TIME}"
+        words = [*argv_of(text), "duration_s=1", f"hydra.run.dir={out}"]
+
+        def argv(deps: list[Outcome]) -> list[str]:
+            policy = str(deps[0].run_dir.relative_to(self.ws) / "policy")
+            return [w.replace("outputs/.../policy", policy) for w in words]
+
+        def check(outcome: Outcome) -> None:
+            result = json.loads((self.ws / out / "deploy.json").read_text())
+            assert result["ticks"] == 10 and result["stopped"] is None, result
+
+        return Job(after=[source], argv=argv, check=check)
+
     def _report(self, text: str) -> Job:
         """The report on the real sweep (multirun/<date>/<time>, multirun/) or on every run under outputs/."""
         words = argv_of(concrete(text))
@@ -691,6 +745,9 @@ RUN_KINDS = (
     "train",
     "evaluate",
     "record",
+    "record_arm",
+    "train_recorded",
+    "deploy",
     "report",
     "preview",
     "calibrate",

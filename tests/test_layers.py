@@ -21,6 +21,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("omnivla.inference",),
     ("omnivla.eval",),
     ("omnivla.training", "omnivla.preview", "omnivla.view", "omnivla.calibrate", "omnivla.deploy"),
+    ("omnivla.hardware",),
 ]
 
 

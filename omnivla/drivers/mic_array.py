@@ -12,6 +12,7 @@ Channel maps of the arrays the paper's users have (the vendor's documentation):
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -75,6 +76,7 @@ class MicArray:
         self._written = 0  # samples received since start
         self._lock = threading.Lock()
         self.overflows = 0
+        self.last_block_at: float | None = None  # time.monotonic() of the latest block
         self._make_stream = stream
         self._stream = None
 
@@ -106,6 +108,7 @@ class MicArray:
                 self._ring[at : at + first] = part[:first]
                 self._ring[: len(part) - first] = part[first:]
                 self._written += len(part)
+            self.last_block_at = time.monotonic()
 
     def window(self) -> np.ndarray:
         """The latest ``n_samples`` samples of the microphones, oldest first: (n_samples, n_mics) float32."""
