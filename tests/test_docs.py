@@ -623,7 +623,9 @@ class Runner:
         ]
 
         def check(outcome: Outcome) -> None:
-            assert outcome.run_dir is not None and (outcome.run_dir / "policy" / "model.safetensors").is_file()
+            assert (
+                outcome.run_dir is not None and (outcome.run_dir / "policy" / "model.safetensors").is_file()
+            )
 
         return Job(after=[record], argv=lambda deps: words, check=check)
 

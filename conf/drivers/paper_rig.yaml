@@ -9,6 +9,7 @@ mmwave:
   cfg: ???             # the TI mmWave SDK profile .cfg
   host: 192.168.33.30
   board_ip: 192.168.33.180
+  # without a DCA1000 (with sensor=mmwave_heatmap): {type: ti_uart, port: /dev/ttyUSB1, baudrate: 921600}
 acoustic:
   type: mic_array
   layout: respeaker_6mic   # or respeaker_usb_4mic

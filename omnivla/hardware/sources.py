@@ -2,7 +2,8 @@
 deploy commands align to the control tick.
 
 Types: ``lepton`` (FLIR Lepton 3.5 on PureThermal, UVC Y16), ``mlx90640`` (I2C), ``dca1000`` (TI radar raw
-ADC through a DCA1000EVM, profile from the radar's ``.cfg``), ``mic_array`` (ReSpeaker arrays through
+ADC through a DCA1000EVM, profile from the radar's ``.cfg``), ``ti_uart`` (the SDK demo's heat map over its
+UART, for the ``mmwave_heatmap`` plugin), ``mic_array`` (ReSpeaker arrays through
 sounddevice), ``sim`` (the simulated robot's own sensors, behind the same interface). A driver's first frame
 is checked against the sensor plugin that will read it; a mismatch names both.
 """
@@ -88,6 +89,33 @@ class DCA1000Source:
                 self._radar.close()
 
 
+class TIUartSource:
+    """The mmWave SDK demo's heat map over the UART data port, for the ``mmwave_heatmap`` plugin (no
+    DCA1000). ``reader`` (tests) replaces the serial port with any byte source's TLV reader."""
+
+    def __init__(self, plugin, port: str = "/dev/ttyUSB1", baudrate: int = 921600, reader=None) -> None:
+        if not hasattr(plugin, "n_range_bins"):
+            raise ValueError(
+                f"drivers.<radar>.type=ti_uart gives heat maps: set the sensor's plugin to mmwave_heatmap "
+                f"(sensor=mmwave_heatmap), not '{plugin.registry_name}'"
+            )
+        self.plugin, self.port, self.baudrate, self._reader = plugin, port, baudrate, reader
+        self.description = f"ti_uart {port}"
+
+    def start(self) -> None:
+        if self._reader is None:
+            from omnivla.drivers.ti_uart import open_serial
+
+            self._reader = open_serial(self.port, self.baudrate)
+
+    def read(self) -> Sample:
+        frame = self._reader.next_frame()
+        return Sample(frame.heatmap(*self.plugin.raw_shape), time.monotonic())
+
+    def stop(self) -> None:
+        pass
+
+
 class MicArraySource:
     """A ReSpeaker array (``layout``) streaming at the acoustic plugin's rate and window."""
 
@@ -120,6 +148,7 @@ DRIVERS: dict[str, Callable[..., Stream]] = {
     "lepton": _frames(LeptonSource),
     "mlx90640": _frames(MLX90640Source),
     "dca1000": _frames(DCA1000Source),
+    "ti_uart": lambda name, plugin, robot, **kw: FrameStream(name, TIUartSource(plugin, **kw)),
     "mic_array": lambda name, plugin, robot, **kw: WindowStream(name, MicArraySource(plugin, **kw)),
 }
 
