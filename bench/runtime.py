@@ -3,7 +3,8 @@ per-stage p50/p99 (observation read, the sensor pipeline's steps, the policy, th
 rate at ``--rate`` (goal: at least 30 Hz on 2 CPU cores) and the missed deadlines at the paper's 15 Hz (goal:
 fewer than 1%). The next chunk is computed beside the loop, as on the robot.
 
-``python bench/runtime.py [--ticks 300] [--rate 30]``. Prints figures and one JSON line.
+``python bench/runtime.py [--ticks 300] [--rate 30] [--rtc]`` (``--rtc``: lerobot's real-time chunking, whose
+guided sampling costs a backward pass per denoising step). Prints figures and one JSON line.
 """
 
 from __future__ import annotations
@@ -55,9 +56,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=300)
     parser.add_argument("--rate", type=float, default=30.0)
+    parser.add_argument("--rtc", action="store_true", help="lerobot's real-time chunking")
     args = parser.parse_args()
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     policy = tiny_policy(Path(tempfile.mkdtemp(prefix="bench_runtime_")))
+    if args.rtc:
+        policy.enable_rtc()
     results = {}
     for rate in (args.rate, 15.0):
         stats = run_loop(policy, rate, args.ticks)
@@ -65,12 +69,13 @@ def main() -> None:
         stages = ", ".join(f"{k} {v['p50_ms']:.1f}/{v['p99_ms']:.1f}" for k, v in stats["stages"].items())
         print(
             f"{rate:g} Hz target: achieved {stats['achieved_hz']:.1f} Hz, {stats['missed_pct']:.1f}% "
-            f"deadlines missed ({stats['ticks']} ticks, {stats['chunks']} chunks); tick p50/p99 "
+            f"deadlines missed ({stats['ticks']} ticks, {stats['chunks']} chunks, delay max "
+            f"{stats['chunk_delay_ticks']['max']} ticks{', RTC' if stats['rtc'] else ''}); tick p50/p99 "
             f"{stats['tick']['p50_ms']:.1f}/{stats['tick']['p99_ms']:.1f} ms, read "
             f"{stats['read']['p50_ms']:.1f}/{stats['read']['p99_ms']:.1f} ms; per chunk (p50/p99 ms): "
             f"{stages}"
         )
-    print(json.dumps({"bench": "runtime", "cpu_threads": os.cpu_count(), **results}))
+    print(json.dumps({"bench": "runtime", "rtc": args.rtc, "cpu_threads": os.cpu_count(), **results}))
 
 
 if __name__ == "__main__":

@@ -17,6 +17,10 @@ limits: null           # {low: [...], high: [...]}; null: the SO-101's joint ran
 segment_every: 3       # the segmenter runs every 3rd chunk request, masks held between
 prompt_refresh_s: 2.0  # the prompter refreshes in the background, never blocking the loop
 device: null           # cuda for bf16 on GPU
+rtc:                   # lerobot's real-time chunking: the next chunk is guided to continue the current one
+  enabled: false
+  execution_horizon: 10
+  max_guidance_weight: 10.0
 
 hydra:
   run:

@@ -9,13 +9,20 @@ stops the loop:
 * a non-finite action stops the loop;
 * ``max_missed`` deadline misses in a row stop the loop.
 
+A chunk computed from the observation of tick t arrives d ticks later; its first d actions are then in the
+past and are skipped (as lerobot's asynchronous client drops actions older than the latest executed one), and
+the rest replace the queue. With real-time chunking (``policy.rtc_enabled``, lerobot's RTC) the policy is
+also given the not yet executed rest of the current chunk (normalised) and the expected delay, so the new
+chunk continues it instead of jumping.
+
 Each tick records how long the observation read, the action and the whole tick took; each chunk its sensor
-pipeline steps and the policy (``OmniVLAPolicy.last_timings``). :func:`summary` gives p50/p99 and the
-missed deadlines.
+pipeline steps and the policy (``OmniVLAPolicy.last_timings``) and its delay in ticks. :func:`summary` gives
+p50/p99 and the missed deadlines.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Mapping
@@ -37,7 +44,7 @@ class Robot(Protocol):
 class Policy(Protocol):
     def reset(self) -> None: ...
 
-    def predict_action_chunk(self, observation: Mapping[str, Any]) -> np.ndarray: ...
+    def predict_action_chunk(self, observation: Mapping[str, Any], **rtc: Any) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -63,6 +70,8 @@ class LoopReport:
     tick_s: list[float] = field(default_factory=list)
     read_s: list[float] = field(default_factory=list)
     stages_s: dict[str, list[float]] = field(default_factory=dict)
+    delays: list[int] = field(default_factory=list)  # per chunk: ticks executed while it was computed
+    rtc: bool = False
 
 
 class ControlLoop:
@@ -84,28 +93,44 @@ class ControlLoop:
         self.period = 1.0 / float(rate_hz)
         self.max_age_s, self.max_missed, self.replan_at = max_age_s, max_missed, replan_at
         self._queue: list[np.ndarray] = []
+        self._original: list[np.ndarray] | None = None  # the queue's actions, normalised (RTC's leftover)
+        self._executed = 0
         self._worker: threading.Thread | None = None
-        self._next: np.ndarray | None = None
+        self._next: tuple[np.ndarray, np.ndarray | None, int] | None = None
         self._error: BaseException | None = None
+        self._latency_s = 0.0
+        self.rtc = bool(getattr(policy, "rtc_enabled", False))
 
-    def _infer(self, observation: dict[str, Any], report: LoopReport) -> None:
+    def _infer(
+        self, observation: dict[str, Any], report: LoopReport, leftover: np.ndarray | None, started_at: int
+    ) -> None:
+        """``started_at``: actions executed when ``observation`` was read."""
+        start = time.monotonic()
         try:
-            chunk = np.asarray(self.policy.predict_action_chunk(observation), dtype=np.float32)
+            kwargs = {}
+            if self.rtc and leftover is not None:
+                delay = math.ceil(self._latency_s / self.period)
+                kwargs = {"inference_delay": delay, "prev_chunk_left_over": leftover}
+            chunk = np.asarray(self.policy.predict_action_chunk(observation, **kwargs), dtype=np.float32)
+            original = getattr(self.policy, "last_normalized_chunk", None)
             for stage, seconds in getattr(self.policy, "last_timings", {}).items():
                 report.stages_s.setdefault(stage, []).append(seconds)
-            self._next = chunk
+            self._latency_s = time.monotonic() - start
+            self._next = (chunk, None if original is None else np.asarray(original), started_at)
         except BaseException as exc:  # reported on the control thread
             self._error = exc
 
     def _start_inference(self, observation: dict[str, Any], report: LoopReport) -> None:
-        self._worker = threading.Thread(target=self._infer, args=(observation, report), daemon=True)
+        leftover = np.stack(self._original) if self.rtc and self._original else None
+        args = (observation, report, leftover, self._executed)
+        self._worker = threading.Thread(target=self._infer, args=args, daemon=True)
         self._worker.start()
 
     def run(self, task: str, ticks: int) -> LoopReport:
-        report = LoopReport()
+        report = LoopReport(rtc=self.rtc)
         self.policy.reset()
         observation = self._observe(task, report)
-        self._infer(observation, report)  # the first chunk before the arm moves
+        self._infer(observation, report, None, 0)  # the first chunk before the arm moves
         self._take_chunk(report)
         if self._error is not None:
             raise self._error
@@ -129,9 +154,16 @@ class ControlLoop:
                 self._worker.join()
                 self._take_chunk(report)
                 if not self._queue:
-                    report.stopped = f"policy failed: {self._error!r}"
+                    report.stopped = (
+                        f"policy failed: {self._error!r}"
+                        if self._error is not None
+                        else "the policy is too slow: its chunk arrived after its last action's time"
+                    )
                     break
             action = self._queue.pop(0)
+            if self._original:
+                self._original.pop(0)
+            self._executed += 1
             if self._worker is not None and not self._worker.is_alive() and self._next is not None:
                 self._take_chunk(report)
             if not np.isfinite(action).all():
@@ -161,9 +193,15 @@ class ControlLoop:
         return report
 
     def _take_chunk(self, report: LoopReport) -> None:
+        """The computed chunk replaces the queue, less the actions whose time passed while it was computed."""
         if self._error is not None:
             return
-        self._queue = list(self._next) if self._next is not None else self._queue
+        if self._next is not None:
+            chunk, original, started_at = self._next
+            delay = self._executed - started_at
+            self._queue = list(chunk[delay:])
+            self._original = None if original is None else list(original[delay:])
+            report.delays.append(delay)
         self._next, self._worker = None, None
         report.chunks += 1
 
@@ -197,6 +235,11 @@ def summary(report: LoopReport, rate_hz: float) -> dict[str, Any]:
         "chunks": report.chunks,
         "missed_deadlines": report.missed,
         "missed_pct": 100.0 * report.missed / max(report.ticks, 1),
+        "rtc": report.rtc,
+        "chunk_delay_ticks": {
+            "p50": float(np.percentile(report.delays, 50)) if report.delays else 0.0,
+            "max": int(max(report.delays, default=0)),
+        },
         "target_hz": rate_hz,
         "achieved_hz": report.ticks / report.seconds if report.seconds else 0.0,
         "stopped": report.stopped,

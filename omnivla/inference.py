@@ -53,6 +53,8 @@ class OmniVLAPolicy:
         self.last_images: dict[str, np.ndarray] = {}
         #: seconds of each stage of the last observation: the sensor pipeline's steps, then "policy"
         self.last_timings: dict[str, float] = {}
+        #: the last chunk in the model's (normalised) action space: real-time chunking's leftover
+        self.last_normalized_chunk: np.ndarray | None = None
 
     @classmethod
     def from_pretrained(
@@ -79,6 +81,24 @@ class OmniVLAPolicy:
         close = getattr(self.pipeline.prompter, "close", None)
         if close is not None:
             close()
+
+    def enable_rtc(self, execution_horizon: int = 10, max_guidance_weight: float = 10.0) -> None:
+        """lerobot's real-time chunking (RTC): a chunk predicted while the previous one still executes is
+        guided to continue its not yet executed actions (``predict_action_chunk(..., inference_delay,
+        prev_chunk_left_over)``). Both backbones' flow-matching samplers support it."""
+        if not hasattr(self.policy, "init_rtc_processor"):
+            raise ValueError(f"rtc: the {type(self.policy).__name__} backbone has no real-time chunking")
+        from lerobot.policies.rtc.configuration_rtc import RTCConfig
+
+        self.policy.config.rtc_config = RTCConfig(
+            execution_horizon=int(execution_horizon), max_guidance_weight=float(max_guidance_weight)
+        )
+        self.policy.init_rtc_processor()
+
+    @property
+    def rtc_enabled(self) -> bool:
+        config = getattr(self.policy.config, "rtc_config", None)
+        return config is not None and config.enabled
 
     def reset(self) -> None:
         """Call between episodes: clears the action queue (and temporal state of the segmenter)."""
@@ -112,12 +132,30 @@ class OmniVLAPolicy:
         return torch.autocast("cuda", dtype=torch.bfloat16, enabled=cuda and self.bf16)
 
     @torch.no_grad()
-    def predict_action_chunk(self, observation: Mapping[str, Any]) -> np.ndarray:
-        """(chunk, action_dim) unnormalised actions for this observation."""
+    def predict_action_chunk(
+        self,
+        observation: Mapping[str, Any],
+        inference_delay: int | None = None,
+        prev_chunk_left_over: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(chunk, action_dim) unnormalised actions for this observation. With RTC enabled,
+        ``inference_delay`` (control ticks this call takes) and ``prev_chunk_left_over`` (the previous chunk's
+        not yet executed actions, normalised: from ``last_normalized_chunk``) guide the new chunk to continue
+        them."""
         batch = self._batch(observation)
+        kwargs: dict[str, Any] = {}
+        if self.rtc_enabled and prev_chunk_left_over is not None and len(prev_chunk_left_over):
+            device = next(self.policy.parameters()).device
+            kwargs = {
+                "inference_delay": int(inference_delay or 0),
+                "prev_chunk_left_over": torch.as_tensor(
+                    prev_chunk_left_over, dtype=torch.float32, device=device
+                ),
+            }
         start = time.perf_counter()
         with self._autocast():
-            actions = self.policy.predict_action_chunk(self.preprocessor(batch))
+            actions = self.policy.predict_action_chunk(self.preprocessor(batch), **kwargs)
+        self.last_normalized_chunk = actions[0].float().cpu().numpy()
         chunk = self.postprocessor(actions.float())[0].cpu().numpy()
         self.last_timings["policy"] = time.perf_counter() - start
         return chunk

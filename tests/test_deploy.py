@@ -80,17 +80,80 @@ def test_a_fault_stops_the_loop_and_holds_the_arm(policy, robot, reason):
         np.testing.assert_array_equal(robot.sent[-1][1], robot.sent[-2][1] if len(robot.sent) > 1 else 0)
 
 
-def test_the_loop_drives_the_simulated_robot_with_an_omnivla_checkpoint(data_dir, tmp_path):
+class CountingPolicy:
+    """Call n returns the chunk 100 n + [0, 1, ..., 7] (normalised: a tenth of it), computed in ``seconds``;
+    keeps the real-time-chunking arguments it was given."""
+
+    def __init__(self, rtc: bool, seconds: float = 0.12) -> None:
+        self.rtc_enabled, self.seconds = rtc, seconds
+        self.calls: list[dict] = []
+        self.last_normalized_chunk = None
+
+    def reset(self):
+        pass
+
+    def predict_action_chunk(self, observation, **rtc):
+        n = len(self.calls)
+        self.calls.append(rtc)
+        time.sleep(self.seconds)
+        chunk = np.repeat((100.0 * n + np.arange(8))[:, None], 2, axis=1).astype(np.float32)
+        self.last_normalized_chunk = chunk / 10
+        return chunk
+
+
+WIDE = SafetyLimits(low=np.full(2, -1e6), high=np.full(2, 1e6), max_step=np.full(2, 1e6))
+
+
+@pytest.mark.parametrize("rtc", [False, True])
+def test_a_late_chunk_skips_the_actions_whose_time_passed(rtc):
+    """A chunk computed from tick t's observation arrives d ticks later: its first d actions are skipped."""
+    policy, robot = CountingPolicy(rtc), FakeRobot()
+    report = ControlLoop(policy, robot, WIDE, rate_hz=20).run("t", ticks=30)
+    sent = [float(a[0]) for _, a in robot.sent]
+    assert report.stopped is None and len(report.delays) >= 3 and max(report.delays) >= 2
+    for n, delay in enumerate(report.delays):
+        from_chunk = [v for v in sent if 100 * n <= v < 100 * n + 8]
+        if from_chunk:  # the chunk's first executed action is its action `delay`
+            assert from_chunk == list(np.arange(100 * n + delay, 100 * n + delay + len(from_chunk))), (
+                n,
+                delay,
+            )
+    assert all(b > a for a, b in zip(sent, sent[1:], strict=False))  # time never runs backwards
+
+
+def test_real_time_chunking_gets_the_rest_of_the_current_chunk_and_the_delay():
+    policy, robot = CountingPolicy(rtc=True), FakeRobot()
+    report = ControlLoop(policy, robot, WIDE, rate_hz=20).run("t", ticks=30)
+    assert report.rtc and policy.calls[0] == {}
+    for n, call in enumerate(policy.calls[1:], start=1):
+        leftover = np.asarray(call["prev_chunk_left_over"])[:, 0] * 10  # the previous chunk, normalised
+        previous_end = 100 * (n - 1) + 8
+        np.testing.assert_allclose(leftover, np.arange(previous_end - len(leftover), previous_end), atol=1e-4)
+        assert 0 < len(leftover) <= 4  # what was not executed when it started (replanning at half a chunk)
+        assert call["inference_delay"] == pytest.approx(np.ceil(0.12 * 20), abs=1)
+
+
+@pytest.fixture(scope="module")
+def tabletop_policy(data_dir, tmp_path_factory):
     from omnivla.inference import OmniVLAPolicy
-    from omnivla.registry import SENSORS
-    from omnivla.sim.tabletop import TabletopSim
     from omnivla.training.callbacks import export_policy
     from omnivla.training.train import build
     from tests.conftest import TINY_DATA, compose_config
 
-    module, _ = build(compose_config([f"data.dir={data_dir}", *TINY_DATA, "logger=csv"], tmp_path))
-    policy = OmniVLAPolicy.from_pretrained(export_policy(module, tmp_path / "policy"))
-    sim = TabletopSim({n: SENSORS.build(n) for n in ("thermal", "mmwave", "acoustic")})
+    out = tmp_path_factory.mktemp("deploy_tabletop")
+    module, _ = build(compose_config([f"data.dir={data_dir}", *TINY_DATA, "logger=csv"], out))
+    return OmniVLAPolicy.from_pretrained(export_policy(module, out / "policy"))
+
+
+def _tabletop():
+    from omnivla.registry import SENSORS
+    from omnivla.sim.tabletop import TabletopSim
+
+    return TabletopSim({n: SENSORS.build(n) for n in ("thermal", "mmwave", "acoustic")})
+
+
+def test_the_loop_drives_the_simulated_robot_with_an_omnivla_checkpoint(tabletop_policy):
+    policy, sim = tabletop_policy, _tabletop()
     low, high = sim.action_bounds()
     limits = SafetyLimits(low, high, max_step=np.array([0.05, 0.05, 0.05, 1.0]))
     robot = SimulatedRobot(sim, "thermal", seed=4)
@@ -100,3 +163,30 @@ def test_the_loop_drives_the_simulated_robot_with_an_omnivla_checkpoint(data_dir
     assert np.all(np.abs(steps) <= limits.max_step + 1e-6)
     stats = summary(report, 15)
     assert {"Calibrate", "Segment", "ComposeMasked", "policy"} <= set(stats["stages"])
+
+
+def test_real_time_chunking_guides_the_chunk_to_continue_the_leftover(tabletop_policy):
+    """lerobot's RTC on the SmolVLA backbone: the first ``inference_delay`` actions of the new chunk follow
+    the leftover they were given (here one the policy would not choose), and without RTC they do not."""
+    import torch
+
+    policy = tabletop_policy
+    observation = SimulatedRobot(_tabletop(), "thermal", seed=4).get_observation() | {
+        "task": "pick up the cold can"
+    }
+    policy.enable_rtc(execution_horizon=8)
+    try:
+        torch.manual_seed(0)
+        policy.predict_action_chunk(observation)
+        leftover = policy.last_normalized_chunk[5:] + 0.5
+        chunks = {}
+        for enabled in (True, False):
+            policy.policy.config.rtc_config.enabled = enabled
+            torch.manual_seed(1)
+            policy.predict_action_chunk(observation, inference_delay=3, prev_chunk_left_over=leftover)
+            chunks[enabled] = policy.last_normalized_chunk
+    finally:
+        policy.policy.config.rtc_config = None
+        policy.policy.init_rtc_processor()
+    guided, plain = (float(np.abs(chunks[e][:3] - leftover[:3]).mean()) for e in (True, False))
+    assert guided < 0.2 * plain, (guided, plain)

@@ -92,6 +92,9 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         prompt_refresh_s=cfg.get("prompt_refresh_s"),
         segment_every=int(cfg.get("segment_every") or 1),
     )
+    rtc = cfg.get("rtc") or {}
+    if rtc.get("enabled"):
+        policy.enable_rtc(int(rtc.get("execution_horizon", 10)), float(rtc.get("max_guidance_weight", 10.0)))
     spec = policy.policy.config.omnivla_pipeline or {}
     rigs = sensor_rigs(spec.get("sensor") or {})
     robot_cfg = OmegaConf.to_container(cfg.robot, resolve=True)
@@ -130,6 +133,11 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     print(
         f"{result['ticks']} ticks at {result['achieved_hz']:.1f} Hz (target {result['target_hz']:g}), "
         f"{result['missed_deadlines']} missed deadlines; stages p50/p99 ms: {stages}"
+        + (
+            f"; real-time chunking, chunk delay max {result['chunk_delay_ticks']['max']} ticks"
+            if result["rtc"]
+            else ""
+        )
         + (f"; stopped: {result['stopped']}" if result["stopped"] else "")
         + (f"; outcome: {result['outcome']}" if "outcome" in result else "")
     )

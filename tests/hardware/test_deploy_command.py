@@ -59,6 +59,11 @@ def test_the_checkpoint_drives_the_simulated_arm_within_the_limits(mujoco_policy
     assert np.all(np.abs(np.diff(actions, axis=0)) <= np.asarray(cfg.max_step) + 1e-4)
 
 
+def test_real_time_chunking_on_the_simulated_arm(mujoco_policy, sent, tmp_path):
+    result = deploy_command(deploy_cfg(mujoco_policy, "rtc.enabled=true", "duration_s=1.5"), tmp_path)
+    assert result["rtc"] and result["stopped"] is None and result["ticks"] == 15 and result["chunks"] >= 2
+
+
 def test_a_stale_sensor_stream_stops_the_arm_where_it_is(mujoco_policy, sent, tmp_path):
     cfg = deploy_cfg(mujoco_policy, "robot.sensor_hz={thermal: 1.0}", "max_age_s=0.35")
     result = deploy_command(cfg, tmp_path)
