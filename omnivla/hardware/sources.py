@@ -144,10 +144,35 @@ def _frames(make: Callable[..., Any]) -> Callable[..., Stream]:
     return lambda name, plugin, robot, **kw: FrameStream(name, make(**kw))
 
 
+def _dca1000(name: str, plugin, robot, **kwargs) -> Stream:
+    source = DCA1000Source(**kwargs)
+    check_profile(name, source.profile, plugin)
+    return FrameStream(name, source)
+
+
+def check_profile(name: str, profile, plugin) -> None:
+    """The radar's ``.cfg`` streams the frames the plugin reads (TX, RX, chirps, samples), else an error
+    naming the field and the key that sets it."""
+    want = {
+        "n_tx": plugin.n_tx,
+        "n_rx": plugin.n_rx,
+        "n_chirps": plugin.n_chirps,
+        "n_samples": plugin.n_samples,
+    }
+    have = {k: v for k, v in profile.sensor_params().items() if k in want}
+    differ = {k: (have[k], want[k]) for k in want if int(have[k]) != int(want[k])}
+    if differ:
+        fields = ", ".join(f"{k} {a} in the .cfg vs {b} in the plugin" for k, (a, b) in differ.items())
+        raise ValueError(
+            f"drivers.{name}.cfg: the radar streams other frames than sensor '{name}' reads ({fields}); "
+            f"give the plugin the same file: sensor.{name}.chirp_cfg=<the .cfg>"
+        )
+
+
 DRIVERS: dict[str, Callable[..., Stream]] = {
     "lepton": _frames(LeptonSource),
     "mlx90640": _frames(MLX90640Source),
-    "dca1000": _frames(DCA1000Source),
+    "dca1000": _dca1000,
     "ti_uart": lambda name, plugin, robot, **kw: FrameStream(name, TIUartSource(plugin, **kw)),
     "mic_array": lambda name, plugin, robot, **kw: WindowStream(name, MicArraySource(plugin, **kw)),
 }

@@ -148,7 +148,7 @@ def test_resume_adds_episodes_and_keeps_the_earlier_ones(tmp_path):
         record_command(record_cfg(tmp_path / "none", "resume=true"))
 
 
-@pytest.mark.parametrize("fault", ["unplugged", "ctrl-c"])
+@pytest.mark.parametrize("fault", ["sensor unplugged", "arm unplugged", "ctrl-c"])
 def test_a_fault_mid_episode_discards_it_and_keeps_the_episodes_before(tmp_path, fault):
     cfg = record_cfg(tmp_path / fault, "dataset.num_episodes=3")
     starts = []
@@ -173,6 +173,25 @@ def test_a_fault_mid_episode_discards_it_and_keeps_the_episodes_before(tmp_path,
     ds = load(tmp_path / fault)
     assert ds.num_episodes == 1 and ds.num_frames == FRAMES
     assert not (tmp_path / f"{fault}.partial").exists()
+
+
+def test_an_absent_device_is_named_and_leaves_nothing(tmp_path):
+    root = tmp_path / "absent"
+    cfg = record_cfg(
+        root, "drivers=paper_rig", "drivers.thermal.device=/dev/video99", "sensor.thermal.camera=lepton35"
+    )
+    from omnivla.drivers.lepton import ThermalCameraError
+
+    with pytest.raises(ThermalCameraError, match="no thermal camera at '/dev/video99'"):
+        record_command(cfg)
+    assert not root.exists() and not root.with_name("absent.partial").exists()
+
+
+def test_each_episode_gets_its_task_text(tmp_path):
+    tasks = ["pick up the cold can", "put the cold can in the bin"]
+    record_command(record_cfg(tmp_path / "tasks", f"dataset.tasks=[{tasks[0]},{tasks[1]}]"))
+    ds = load(tmp_path / "tasks")
+    assert [ds[0]["task"], ds[FRAMES]["task"]] == tasks
 
 
 def test_record_configuration_errors_name_the_key(tmp_path):

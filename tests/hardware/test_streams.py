@@ -166,3 +166,18 @@ def test_driver_configuration_errors_name_the_key():
         build_streams({"thermal": {"type": "flir9"}}, plugins, robot=None)
     with pytest.raises(ValueError, match=r"drivers.thermal.type=sim: robot .* has no simulated sensors"):
         build_streams({"thermal": {"type": "sim"}}, plugins, robot=object())
+
+
+def test_a_radar_cfg_that_does_not_match_the_plugin_names_the_field(tmp_path):
+    from tests.drivers.test_dca1000 import CFG
+
+    cfg = tmp_path / "profile.cfg"
+    cfg.write_text(CFG)
+    plugins = {"mmwave": SENSORS.build("mmwave")}  # the synthetic rig: 16 chirps of 64 samples
+    with pytest.raises(
+        ValueError, match=r"drivers.mmwave.cfg: .*n_samples 16 in the .cfg vs 64 in the plugin"
+    ):
+        build_streams({"mmwave": {"type": "dca1000", "cfg": str(cfg)}}, plugins, robot=None)
+    matched = {"mmwave": SENSORS.build("mmwave", chirp_cfg=str(cfg))}
+    streams = build_streams({"mmwave": {"type": "dca1000", "cfg": str(cfg)}}, matched, robot=None)
+    assert streams["mmwave"].source.profile.n_samples == matched["mmwave"].n_samples
