@@ -5,7 +5,8 @@ inference semantics: the robot never waits for the policy while it has actions l
 Safety, checked every tick, with the arm held where it is (its last safe command repeated) when a check
 stops the loop:
 * every action is clipped to the joint limits and to a maximum change per tick;
-* a sensor stream older than ``max_age_s`` (or missing) stops the loop;
+* a sensor stream older than ``max_age_s`` (or missing), or an observation that fails (a device unplugged),
+  stops the loop;
 * a non-finite action stops the loop;
 * ``max_missed`` deadline misses in a row stop the loop.
 
@@ -140,7 +141,11 @@ class ControlLoop:
         missed_in_row = 0
         for _ in range(ticks):
             start = time.monotonic()
-            observation = self._observe(task, report)
+            try:
+                observation = self._observe(task, report)
+            except Exception as exc:  # a sensor or the arm failed (unplugged): hold, report
+                report.stopped = f"observation failed: {exc}"
+                break
             stale = self._stale(observation)
             if stale:
                 report.stopped = stale

@@ -34,12 +34,14 @@ class FakePolicy:
 
 
 class FakeRobot:
-    def __init__(self, stale_after: int | None = None, send_s: float = 0.0) -> None:
+    def __init__(self, stale_after: int | None = None, send_s: float = 0.0, fail_after: int | None = None):
         self.sent: list[tuple[float, np.ndarray]] = []
-        self.reads, self.stale_after, self.send_s = 0, stale_after, send_s
+        self.reads, self.stale_after, self.send_s, self.fail_after = 0, stale_after, send_s, fail_after
 
     def get_observation(self):
         self.reads += 1
+        if self.fail_after is not None and self.reads > self.fail_after:
+            raise OSError("sensor 'thermal' (lepton /dev/video0) failed: unplugged")
         stale = self.stale_after is not None and self.reads > self.stale_after
         return {"timestamps": {"observation.sensors.thermal": time.monotonic() - (5.0 if stale else 0.0)}}
 
@@ -70,6 +72,7 @@ def test_the_next_chunk_is_computed_while_the_current_one_executes():
         (FakePolicy(), FakeRobot(stale_after=4), "stream 'observation.sensors.thermal' is stale"),
         (FakePolicy(value=np.nan), FakeRobot(), "non-finite action"),
         (FakePolicy(), FakeRobot(send_s=0.08), "3 deadlines missed in a row"),
+        (FakePolicy(), FakeRobot(fail_after=5), "observation failed: sensor 'thermal' (lepton /dev/video0)"),
     ],
 )
 def test_a_fault_stops_the_loop_and_holds_the_arm(policy, robot, reason):

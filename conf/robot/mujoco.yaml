@@ -5,6 +5,6 @@ task: thermal          # thermal | mmwave | acoustic | pick_place
 seed: 0                # the first episode's placement; each next episode draws the next seed
 image_size: [96, 96]
 sim_cameras: [top]
-fps: 10                # simulated time per command: keep it the control rate
+fps: null              # simulated time per command; null: the control rate (dataset.fps, rate_hz)
 episode_length: 60     # the scripted expert's plan (commands)
 sensor_hz: {thermal: 8.7}   # a Lepton's rate; sensors not named publish every control period

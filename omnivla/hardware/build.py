@@ -42,15 +42,16 @@ def decode_device(base, package: str, cfg: Mapping[str, Any], key: str):
         raise ValueError(
             f"{key}.type: missing (e.g. {key}.type=so101_{'follower' if key == 'robot' else 'leader'})"
         )
-    for attempt in range(2):
-        try:
-            return draccus.decode(base, raw)
-        except draccus.utils.DecodingError as exc:
-            if attempt == 0 and "choice class" in str(exc):
-                _import_device_modules(package)
-                continue
+    try:
+        return draccus.decode(base, raw)
+    except draccus.utils.DecodingError as exc:
+        if "choice class" not in str(exc):
             raise ValueError(f"{key}: {exc}") from exc
-    raise AssertionError  # unreachable
+    _import_device_modules(package)  # a lerobot device type whose module is not imported yet
+    try:
+        return draccus.decode(base, raw)
+    except draccus.utils.DecodingError as exc:
+        raise ValueError(f"{key}: {exc}") from exc
 
 
 def make_robot(cfg: Mapping[str, Any], rigs: Mapping[str, Any] | None = None):

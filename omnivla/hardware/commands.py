@@ -38,7 +38,8 @@ def record_command(cfg: DictConfig) -> RecordReport:
     spec = dataset_spec(cfg)
     robot_cfg = OmegaConf.to_container(cfg.robot, resolve=True)
     if robot_cfg.get("type") == "omnivla_mujoco_so101":
-        robot_cfg.setdefault("fps", spec.fps)
+        if robot_cfg.get("fps") is None:  # simulated time per command: the control rate
+            robot_cfg["fps"] = spec.fps
         if int(robot_cfg["fps"]) != spec.fps:
             raise ValueError(f"robot.fps ({robot_cfg['fps']}) must equal dataset.fps ({spec.fps})")
     arm = make_arm(robot_cfg, sensor_rigs(cfg.sensor), cfg.drivers, cfg.max_age_s)
@@ -81,7 +82,8 @@ def safety_limits(cfg: DictConfig, n_motors: int):
 
 def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     """Drive ``robot`` with the checkpoint for ``duration_s``; writes ``deploy.json`` (per-stage p50/p99,
-    deadline misses, why it stopped and, on the simulated robot, the task's outcome)."""
+    deadline misses, why it stopped and, on the simulated robot, the task's outcome), ``ticks.csv`` (each
+    tick's observation read and whole tick) and ``chunks.csv`` (each chunk's stages and delay)."""
     from omnivla.deploy import ControlLoop, summary
     from omnivla.inference import OmniVLAPolicy
     from omnivla.sensors.rig import simulated_rigs
@@ -129,6 +131,7 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "deploy.json").write_text(json.dumps(result, indent=2, default=str))
+    write_timings(report, out)
     stages = ", ".join(f"{k} {v['p50_ms']:.1f}/{v['p99_ms']:.1f}" for k, v in result["stages"].items())
     print(
         f"{result['ticks']} ticks at {result['achieved_hz']:.1f} Hz (target {result['target_hz']:g}), "
@@ -143,3 +146,22 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     )
     print(json.dumps({k: result[k] for k in ("ticks", "achieved_hz", "missed_pct", "stopped")}))
     return result
+
+
+def write_timings(report, out: Path) -> None:
+    """Per tick and per chunk timings of a loop, in milliseconds, as CSV."""
+    import csv
+
+    with (out / "ticks.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["tick", "read_ms", "tick_ms"])
+        for i, (read, tick) in enumerate(zip(report.read_s[1:], report.tick_s, strict=False)):
+            writer.writerow([i, f"{read * 1e3:.3f}", f"{tick * 1e3:.3f}"])
+    stages = list(report.stages_s)
+    with (out / "chunks.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["chunk", "delay_ticks", *(f"{s}_ms" for s in stages)])
+        for i in range(report.chunks):
+            times = [report.stages_s[s][i] * 1e3 if i < len(report.stages_s[s]) else "" for s in stages]
+            delay = report.delays[i] if i < len(report.delays) else ""
+            writer.writerow([i, delay, *(f"{t:.3f}" if t != "" else "" for t in times)])

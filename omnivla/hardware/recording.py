@@ -80,6 +80,9 @@ class Recorder:
     def _open_dataset(self):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        old = self.root.with_name(self.root.name + ".old")
+        if old.exists() and not self.root.exists():  # killed between the two renames of a resume
+            old.rename(self.root)
         shutil.rmtree(self.partial, ignore_errors=True)  # a killed session's leftover
         features = self.arm.features(self.spec.use_video)
         if self.resume:

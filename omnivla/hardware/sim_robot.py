@@ -5,8 +5,9 @@ commands run end to end with no hardware (``robot=mujoco teleop=expert drivers=s
 The robot speaks lerobot's SO-101 convention: observations ``<joint>.pos`` (degrees, gripper percent) and
 one image per camera, actions ``<joint>.pos``. One ``send_action`` advances the physics by one control
 period. Each simulated sensor publishes a frame of the scene when the simulated time crosses its next frame
-time (its ``rate_hz``; default every control period), rendered on the control thread (MuJoCo's renderer
-belongs to the thread that made it), and its stream thread receives it like a driver's frame.
+time (its ``rate_hz``; default every control period), and, while the arm waits, the unchanged scene again
+every period of wall time, as a real sensor keeps streaming. Frames are rendered on the control thread
+(MuJoCo's renderer belongs to the thread that made it); the stream thread receives them like a driver's.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ class MujocoSO101Config(RobotConfig):
     seed: int = 0  # the first episode's placement; each reset_scene() draws the next
     image_size: tuple[int, int] = (96, 96)
     sim_cameras: list[str] = field(default_factory=lambda: ["top"])
-    fps: int = 10  # one command holds for 1/fps s of simulated time
+    fps: int | None = None  # one command holds for 1/fps s of simulated time (None: 10)
     episode_length: int = 60  # the expert's plan length (commands)
     shift: str | None = None
     #: the sensor rigs (``{name: {plugin, **arguments}}``, as ``sensor=`` composes them)
@@ -52,6 +53,7 @@ class SimulatedSensorSource:
         self.name, self.timeout_s = name, timeout_s
         self.description = f"simulated {name}"
         self._sample: Sample | None = None
+        self.last_publish = float("-inf")  # time.monotonic() of the latest frame
         self._taken = 0
         self._published = 0
         self._cv = threading.Condition()
@@ -59,7 +61,8 @@ class SimulatedSensorSource:
 
     def publish(self, native: np.ndarray) -> None:
         with self._cv:
-            self._sample, self._published = Sample(native, time.monotonic()), self._published + 1
+            self.last_publish = time.monotonic()
+            self._sample, self._published = Sample(native, self.last_publish), self._published + 1
             self._cv.notify_all()
 
     def start(self) -> None:
@@ -100,7 +103,7 @@ class MujocoSO101(Robot):
             self.plugins,
             tuple(config.image_size),
             config.episode_length,
-            config.fps,
+            config.fps or 10,
             cameras=tuple(config.sim_cameras),
             shift=config.shift,
         )
@@ -146,6 +149,7 @@ class MujocoSO101(Robot):
 
     def get_observation(self) -> dict[str, Any]:
         live = self._live()
+        self._publish_while_paused()
         state = live.state
         observation = {f"{m}.pos": float(v) for m, v in zip(MOTORS, state, strict=True)}
         for camera in self.config.sim_cameras:
@@ -208,6 +212,20 @@ class MujocoSO101(Robot):
             self.episode.close()
             self.episode = None
 
+    def _period(self, name: str) -> float:
+        rate = self.config.sensor_hz.get(name)
+        return 1.0 / float(rate) if rate else 1.0 / self.sim.fps
+
+    def _publish_while_paused(self) -> None:
+        """Real sensors stream while the arm waits (the first chunk being computed): a sensor whose last
+        frame is a period of wall time old sends the unchanged scene again."""
+        now = time.monotonic()
+        due = [n for n in self.plugins if now - self.sources[n].last_publish >= self._period(n)]
+        if due:
+            frames = self.episode.raw_sensors()
+            for name in due:
+                self.sources[name].publish(frames[self.plugins[name].raw_key])
+
     def _publish(self) -> None:
         """Each sensor whose next frame time has come gets a frame of the current scene."""
         live = self.episode
@@ -219,8 +237,7 @@ class MujocoSO101(Robot):
         for name in due:
             plugin = self.plugins[name]
             self.sources[name].publish(frames[plugin.raw_key])
-            rate = self.config.sensor_hz.get(name)
-            period = 1.0 / float(rate) if rate else 1.0 / self.sim.fps
+            period = self._period(name)
             self._next_frame_t[name] += period * max(1, int((now - self._next_frame_t[name]) // period) + 1)
 
 

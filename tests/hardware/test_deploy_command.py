@@ -53,6 +53,11 @@ def test_the_checkpoint_drives_the_simulated_arm_within_the_limits(mujoco_policy
     assert {"Calibrate", "Segment", "ComposeMasked", "policy"} <= set(result["stages"])
     assert set(result["outcome"]) == {"success", "right_object", "manipulation_done"}
     assert json.loads((tmp_path / "deploy.json").read_text())["ticks"] == 20
+    ticks = (tmp_path / "ticks.csv").read_text().splitlines()
+    assert ticks[0] == "tick,read_ms,tick_ms" and len(ticks) == 21
+    chunks = (tmp_path / "chunks.csv").read_text().splitlines()
+    assert chunks[0].startswith("chunk,delay_ticks,") and "policy_ms" in chunks[0]
+    assert len(chunks) == result["chunks"] + 1
     low, high = safety_limits(cfg, 6).low, safety_limits(cfg, 6).high
     actions = np.stack(sent)
     assert np.all(actions >= low - 1e-4) and np.all(actions <= high + 1e-4)
@@ -65,10 +70,11 @@ def test_real_time_chunking_on_the_simulated_arm(mujoco_policy, sent, tmp_path):
 
 
 def test_a_stale_sensor_stream_stops_the_arm_where_it_is(mujoco_policy, sent, tmp_path):
-    cfg = deploy_cfg(mujoco_policy, "robot.sensor_hz={thermal: 1.0}", "max_age_s=0.35")
+    # one thermal frame per 10 s: fresh for the first ticks, then older than the limit
+    cfg = deploy_cfg(mujoco_policy, "robot.sensor_hz={thermal: 0.1}", "max_age_s=1.5", "duration_s=3")
     result = deploy_command(cfg, tmp_path)
     assert result["stopped"].startswith("stream 'observation.sensors.thermal' is stale")
-    assert result["ticks"] < 20
+    assert 2 <= result["ticks"] < 30
     np.testing.assert_array_equal(sent[-1], sent[-2])  # the last command repeated: the arm holds
 
 

@@ -26,7 +26,7 @@ def record_cfg(root, *overrides: str):
             overrides=[
                 f"dataset.root={root}",
                 "dataset.episode_time_s=1.0",
-                "robot.image_size=[32,32]",
+                *([] if "robot=so101" in overrides else ["robot.image_size=[32,32]"]),
                 "keyboard=false",
                 *overrides,
             ],
@@ -201,3 +201,33 @@ def test_record_configuration_errors_name_the_key(tmp_path):
         record_command(record_cfg(tmp_path / "b", "robot.type=so999_follower"))
     with pytest.raises(ValueError, match=r"drivers.thermal: no driver configured"):
         record_command(record_cfg(tmp_path / "c", "~drivers.thermal"))
+
+
+def test_the_real_arm_is_lerobots_so101_with_the_simulators_features(tmp_path):
+    """robot=so101 teleop=so101_leader build lerobot's own classes (no connection); the dataset they would
+    record has the simulated arm's state and action names; an arm that is not plugged in is named."""
+    from lerobot.robots.so_follower import SO101Follower
+    from lerobot.teleoperators.so_leader import SO101Leader
+
+    from omnivla.sim.mujoco import so101
+
+    cfg = record_cfg(
+        tmp_path / "real",
+        "robot=so101",
+        "teleop=so101_leader",
+        "drivers=paper_rig",
+        "sensor.thermal.camera=lepton35",
+        "robot.port=/dev/ttyACM9",
+        f"+robot.calibration_dir={tmp_path}",
+        f"+teleop.calibration_dir={tmp_path}",
+    )
+    rec = recorder(cfg)
+    assert isinstance(rec.arm.robot, SO101Follower) and isinstance(rec.teleop, SO101Leader)
+    features = rec.arm.features()
+    assert features["observation.state"]["names"] == features["action"]["names"] == so101.FEATURE_NAMES
+    assert features["observation.images.top"]["shape"] == (480, 640, 3)
+    assert features["observation.sensors.thermal"]["shape"] == (120, 160)  # the Lepton 3.5's raster
+    assert features["streams.thermal"]["names"] == ["timestamp_s", "age_s", "stale"]
+    with pytest.raises(ConnectionError, match="/dev/ttyACM"):
+        rec.run()
+    assert not (tmp_path / "real").exists() and not (tmp_path / "real.partial").exists()
