@@ -111,6 +111,7 @@ class MujocoSO101(Robot):
         self.episode = None
         self.seed = int(config.seed)
         self._next_frame_t = dict.fromkeys(self.plugins, 0.0)
+        self._last_command_at = float("-inf")
 
     @property
     def observation_features(self) -> dict:
@@ -163,6 +164,7 @@ class MujocoSO101(Robot):
             raise KeyError(f"action: missing {missing}")
         vector = np.asarray([float(action[f"{m}.pos"]) for m in MOTORS], dtype=np.float32)
         self._live().command(vector)
+        self._last_command_at = time.monotonic()
         self._publish()
         return action
 
@@ -217,10 +219,15 @@ class MujocoSO101(Robot):
         return 1.0 / float(rate) if rate else 1.0 / self.sim.fps
 
     def _publish_while_paused(self) -> None:
-        """Real sensors stream while the arm waits (the first chunk being computed): a sensor whose last
-        frame is a period of wall time old sends the unchanged scene again."""
+        """Real sensors stream while the arm waits (the first chunk being computed): when no command came for
+        a sensor's period of wall time, and its last frame is that old, it sends the unchanged scene again."""
         now = time.monotonic()
-        due = [n for n in self.plugins if now - self.sources[n].last_publish >= self._period(n)]
+        waited = now - self._last_command_at
+        due = [
+            n
+            for n in self.plugins
+            if waited >= self._period(n) and now - self.sources[n].last_publish >= self._period(n)
+        ]
         if due:
             frames = self.episode.raw_sensors()
             for name in due:

@@ -181,3 +181,18 @@ def test_a_radar_cfg_that_does_not_match_the_plugin_names_the_field(tmp_path):
     matched = {"mmwave": SENSORS.build("mmwave", chirp_cfg=str(cfg))}
     streams = build_streams({"mmwave": {"type": "dca1000", "cfg": str(cfg)}}, matched, robot=None)
     assert streams["mmwave"].source.profile.n_samples == matched["mmwave"].n_samples
+
+
+def test_a_stream_without_an_age_limit_is_named():
+    from types import SimpleNamespace
+
+    from omnivla.hardware.arm import SensorArm
+
+    robot = SimpleNamespace(
+        action_features={"gripper.pos": float}, observation_features={"gripper.pos": float}
+    )
+    streams = {"thermal": FrameStream("thermal", ScriptedSource([]))}
+    plugins = {"thermal": SENSORS.build("thermal")}
+    with pytest.raises(ValueError, match=r"max_age_s: no age limit for stream\(s\) \['thermal'\]"):
+        SensorArm(robot, streams, plugins, max_age_s={"mmwave": 0.3})
+    assert SensorArm(robot, streams, plugins, max_age_s=0.2).max_age_s == {"thermal": 0.2}
