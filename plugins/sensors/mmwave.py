@@ -328,8 +328,9 @@ class MmWaveRadar(CalibratedSensor):
             )
         return x
 
-    def _features(self, x: np.ndarray) -> tuple[np.ndarray, set[str]]:
-        """Gated range spectra -> per-bin CSM features (N, gated, K²), normalised per chirp and element²."""
+    def _snapshots(self, x: np.ndarray) -> tuple[np.ndarray, set[str]]:
+        """Gated range spectra as the beamformer's snapshots (N, chirps, gated, K), conjugated (eq. 1's
+        phase convention, see the module docstring)."""
         flags: set[str] = set()
         y = x.astype(np.complex64, copy=False) @ self._gate_dft  # (N, tx, rx, chirps, gated)
         if not np.isfinite(y).all():  # rare: clean the input only when needed
@@ -338,8 +339,12 @@ class MmWaveRadar(CalibratedSensor):
             y = np.where(finite, x, 0).astype(np.complex64) @ self._gate_dft
         if self.clutter_removal:
             y = y - y.mean(axis=3, keepdims=True)
-        snap = np.conj(y.reshape(len(x), self._k, self.n_chirps, -1)).transpose(0, 2, 3, 1)  # (N, C, G, K)
-        feats = csm_features(snap) / np.float32(self.n_chirps * self._k**2)
+        return np.conj(y.reshape(len(x), self._k, self.n_chirps, -1)).transpose(0, 2, 3, 1), flags
+
+    def _features(self, x: np.ndarray) -> tuple[np.ndarray, set[str]]:
+        """Snapshots -> per-bin CSM features (N, gated, K²), normalised per snapshot and element²."""
+        snap, flags = self._snapshots(x)
+        feats = csm_features(snap) / np.float32(snap.shape[1] * self._k**2)
         if not feats.reshape(len(x), -1, self._k**2)[..., : self._k].any():
             flags.add("silent")
         return feats.reshape(len(x), -1, self._k**2), flags

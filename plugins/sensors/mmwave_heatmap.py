@@ -21,7 +21,7 @@ import numpy as np
 
 from omnivla.registry import SENSORS
 from omnivla.sensors.base import RawSpec
-from omnivla.sensors.beamforming import SPEED_OF_LIGHT, csm_features
+from omnivla.sensors.beamforming import SPEED_OF_LIGHT
 from omnivla.sensors.scene import Scene
 from omnivla_plugins.sensors.mmwave import MmWaveRadar
 
@@ -87,17 +87,14 @@ class MmWaveHeatmapRadar(MmWaveRadar):
             )
         return x
 
-    def _features(self, x: np.ndarray) -> tuple[np.ndarray, set[str]]:
-        """Gated bins' snapshots -> CSM features (N, gated, K²), as the ADC path's after its range FFT."""
+    def _snapshots(self, x: np.ndarray) -> tuple[np.ndarray, set[str]]:
+        """The gated bins' values as one snapshot each (N, 1, gated, K), conjugated as the ADC path's."""
         flags: set[str] = set()
         y = x[:, self.range_bins, :].astype(np.complex64)
         if not np.isfinite(y).all():
             flags.add("nonfinite")
             y = np.where(np.isfinite(y), y, 0).astype(np.complex64)
-        feats = csm_features(np.conj(y)[:, None]) / np.float32(self._k**2)  # one snapshot per bin
-        if not feats.reshape(len(x), -1, self._k**2)[..., : self._k].any():
-            flags.add("silent")
-        return feats.reshape(len(x), -1, self._k**2), flags
+        return np.conj(y)[:, None], flags
 
     def maps(self, raw, backend: str = "numpy"):
         if backend == "torch":  # the heat map is small: the NumPy path, back on the tensor's device
