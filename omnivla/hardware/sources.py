@@ -190,6 +190,9 @@ def build_streams(drivers: Mapping[str, Mapping[str, Any]], plugins: Mapping[str
             )
         spec = dict(drivers[name])
         kind = str(spec.pop("type", ""))
+        unset = [key for key, value in spec.items() if value == "???"]
+        if unset:
+            raise ValueError(f"drivers.{name}.{unset[0]}: not set (e.g. drivers.{name}.{unset[0]}=<value>)")
         if kind == "sim":
             if not hasattr(robot, "sensor_source"):
                 raise ValueError(
@@ -198,7 +201,10 @@ def build_streams(drivers: Mapping[str, Mapping[str, Any]], plugins: Mapping[str
                 )
             streams[name] = FrameStream(name, robot.sensor_source(name, **spec))
         elif kind in DRIVERS:
-            streams[name] = DRIVERS[kind](name, plugin, robot, **spec)
+            try:
+                streams[name] = DRIVERS[kind](name, plugin, robot, **spec)
+            except TypeError as exc:  # an argument the driver does not take
+                raise ValueError(f"drivers.{name} ({kind}): {exc}") from exc
         else:
             raise ValueError(
                 f"drivers.{name}.type: unknown '{kind}'; choose from {', '.join([*DRIVERS, 'sim'])}"

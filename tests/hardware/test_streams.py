@@ -166,6 +166,12 @@ def test_driver_configuration_errors_name_the_key():
         build_streams({"thermal": {"type": "flir9"}}, plugins, robot=None)
     with pytest.raises(ValueError, match=r"drivers.thermal.type=sim: robot .* has no simulated sensors"):
         build_streams({"thermal": {"type": "sim"}}, plugins, robot=object())
+    with pytest.raises(ValueError, match=r"drivers.thermal \(lepton\): .*unexpected keyword argument 'fps'"):
+        build_streams({"thermal": {"type": "lepton", "fps": 9}}, plugins, robot=None)
+    with pytest.raises(ValueError, match=r"drivers.mmwave.cfg: not set"):
+        build_streams(
+            {"mmwave": {"type": "dca1000", "cfg": "???"}}, {"mmwave": SENSORS.build("mmwave")}, None
+        )
 
 
 def test_a_radar_cfg_that_does_not_match_the_plugin_names_the_field(tmp_path):
