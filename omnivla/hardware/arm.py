@@ -14,7 +14,6 @@ and policies use, and actions as vectors in the robot's motor order.
 from __future__ import annotations
 
 import contextlib
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -154,10 +153,3 @@ class SensorArm:
 
     def send_action(self, action: np.ndarray) -> None:
         self.robot.send_action(self.action_dict(np.asarray(action)))
-
-
-def wait_until(deadline: float) -> None:
-    """Sleep until ``deadline`` (time.monotonic())."""
-    remaining = deadline - time.monotonic()
-    if remaining > 0:
-        time.sleep(remaining)

@@ -10,14 +10,11 @@ import pkgutil
 from collections.abc import Mapping
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
+from omnivla.config_utils import plain
 from omnivla.hardware.arm import SensorArm
 from omnivla.hardware.sources import build_streams
-
-
-def _plain(cfg) -> dict[str, Any]:
-    return OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
 
 
 def _import_device_modules(package: str) -> None:
@@ -85,7 +82,7 @@ def make_teleop(cfg: Mapping[str, Any]):
 
 def sensor_rigs(sensor_cfg) -> dict[str, dict[str, Any]]:
     """``sensor=`` as plain rigs (``{name: {plugin, **arguments}}``)."""
-    rigs = _plain(sensor_cfg or {})
+    rigs = plain(sensor_cfg or {})
     return {name: {"plugin": name, **(rig or {})} for name, rig in rigs.items()}
 
 
@@ -98,8 +95,8 @@ def make_arm(
     """The robot, a plugin per rig and a stream per plugin from ``drivers``."""
     from omnivla.sensors.rig import build_rig
 
-    robot = make_robot(_plain(robot_cfg), rigs)
+    robot = make_robot(plain(robot_cfg), rigs)
     plugins = {name: build_rig(name, rig) for name, rig in rigs.items()}
-    streams = build_streams(_plain(drivers_cfg or {}), plugins, robot)
-    max_age = _plain(max_age_s) if OmegaConf.is_config(max_age_s) else max_age_s
+    streams = build_streams(plain(drivers_cfg or {}), plugins, robot)
+    max_age = plain(max_age_s)
     return SensorArm(robot, streams, plugins, max_age)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from omnivla.hardware.arm import SensorArm, wait_until
+from omnivla.hardware.arm import SensorArm
 
 log = logging.getLogger(__name__)
 
@@ -209,7 +209,7 @@ class Recorder:
             deadline = start + (tick + 1) * period
             if report is not None and time.monotonic() > deadline:
                 report.overruns += 1
-            wait_until(deadline)
+            time.sleep(max(0.0, deadline - time.monotonic()))
 
     def _reset(self) -> None:
         """Between episodes: a simulated robot draws its next scene; a real one is teleoperated back for

@@ -22,12 +22,16 @@ from lerobot.robots import Robot, RobotConfig
 from lerobot.teleoperators import Teleoperator, TeleoperatorConfig
 
 from omnivla.hardware.streams import Sample
-
-MOTORS = ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll", "gripper")
+from omnivla.sim.mujoco import so101
 
 
 def motor_features() -> dict[str, type]:
-    return {f"{m}.pos": float for m in MOTORS}
+    return dict.fromkeys(so101.FEATURE_NAMES, float)
+
+
+def as_features(vector: np.ndarray) -> dict[str, float]:
+    """Joint vector (degrees, gripper percent) -> lerobot's ``<joint>.pos`` values."""
+    return {name: float(v) for name, v in zip(so101.FEATURE_NAMES, vector, strict=True)}
 
 
 @RobotConfig.register_subclass("omnivla_mujoco_so101")
@@ -152,17 +156,17 @@ class MujocoSO101(Robot):
         live = self._live()
         self._publish_while_paused()
         state = live.state
-        observation = {f"{m}.pos": float(v) for m, v in zip(MOTORS, state, strict=True)}
+        observation = as_features(state)
         for camera in self.config.sim_cameras:
             observation[camera] = live.cameras.rgb(live.data, camera, self.sim.image_size)
         observation["object_labels"] = live.labels()
         return observation
 
     def send_action(self, action: dict[str, Any]) -> dict[str, Any]:
-        missing = [f"{m}.pos" for m in MOTORS if f"{m}.pos" not in action]
+        missing = [name for name in so101.FEATURE_NAMES if name not in action]
         if missing:
             raise KeyError(f"action: missing {missing}")
-        vector = np.asarray([float(action[f"{m}.pos"]) for m in MOTORS], dtype=np.float32)
+        vector = np.asarray([float(action[name]) for name in so101.FEATURE_NAMES], dtype=np.float32)
         self._live().command(vector)
         self._last_command_at = time.monotonic()
         self._publish()
@@ -172,7 +176,7 @@ class MujocoSO101(Robot):
         """The scripted expert's next command (its last one held once its plan is done)."""
         live = self._live()
         command = live.expert[min(live.t, len(live.expert) - 1)]
-        return {f"{m}.pos": float(v) for m, v in zip(MOTORS, command, strict=True)}
+        return as_features(command)
 
     def reset_scene(self) -> None:
         """The next episode's scene (the next placement seed), the arm at home."""

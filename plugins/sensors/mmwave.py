@@ -183,14 +183,7 @@ class MmWaveRadar(CalibratedSensor):
             "mmwave", calibration, DEFAULT_CALIBRATION, grid_extent(p), grid_extent(SYNTHETIC_GRID)
         )
 
-        ranges = self.profile.ranges_m
-        self.range_bins = np.flatnonzero((ranges >= self.min_range_m) & (ranges <= self.max_range_m))
-        if self.range_bins.size == 0:
-            raise ValueError(
-                f"max_range_m/min_range_m: no range bin in [{self.min_range_m}, {self.max_range_m}] m "
-                f"(bins are {self.range_resolution:.4f} m, up to {ranges[-1]:.3f} m)"
-            )
-        self.gated_ranges_m = ranges[self.range_bins]
+        self._set_range_gate(self.profile.ranges_m, self.range_resolution)
         window = np.hanning(n)
         dft = np.exp(-2j * np.pi * np.outer(np.arange(n), self.range_bins) / n)
         #: windowed DFT at the gated bins, scaled so a unit-amplitude return peaks at 1: (n_samples, gated)
@@ -201,6 +194,16 @@ class MmWaveRadar(CalibratedSensor):
             self.element_positions, self.azimuth_deg, self.elevation_deg, self.wavelength
         )
         self._torch_dft: dict[str, Any] = {}
+
+    def _set_range_gate(self, ranges: np.ndarray, bin_m: float) -> None:
+        """``range_bins``: the bins of ``ranges`` (metres, ``bin_m`` apart) in [min_range_m, max_range_m]."""
+        self.range_bins = np.flatnonzero((ranges >= self.min_range_m) & (ranges <= self.max_range_m))
+        if self.range_bins.size == 0:
+            raise ValueError(
+                f"max_range_m/min_range_m: no range bin in [{self.min_range_m}, {self.max_range_m}] m "
+                f"(bins are {bin_m:.4f} m, up to {ranges[-1]:.3f} m)"
+            )
+        self.gated_ranges_m = ranges[self.range_bins]
 
     def _set_geometry(self, p: dict[str, Any]) -> None:
         lam = self.profile.wavelength

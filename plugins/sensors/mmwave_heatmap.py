@@ -47,14 +47,7 @@ class MmWaveHeatmapRadar(MmWaveRadar):
             raise ValueError(f"n_range_bins: {self.n_range_bins} is fewer than the chirp's {n} samples")
         p = self.profile
         bin_m = SPEED_OF_LIGHT * p.sample_rate_hz / (2 * p.slope_hz_per_s * self.n_range_bins)
-        ranges = np.arange(self.n_range_bins) * bin_m
-        self.range_bins = np.flatnonzero((ranges >= self.min_range_m) & (ranges <= self.max_range_m))
-        if self.range_bins.size == 0:
-            raise ValueError(
-                f"max_range_m/min_range_m: no heat-map range bin in [{self.min_range_m}, "
-                f"{self.max_range_m}] m (bins are {bin_m:.4f} m)"
-            )
-        self.gated_ranges_m = ranges[self.range_bins]
+        self._set_range_gate(np.arange(self.n_range_bins) * bin_m, bin_m)
         self._bin_m = bin_m
 
     @property
