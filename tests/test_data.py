@@ -98,19 +98,25 @@ def test_concurrent_first_use_generates_once(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [Path(root).name]
 
 
-@pytest.mark.parametrize(("mode", "segmenter"), [("rgb", "full"), ("raw", "full"), ("masked", "oracle")])
-def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dataset, mode, segmenter):
+def thermal_pipeline(mode: str, segmenter: str):
+    """The thermal sensor's pipeline for ``mode`` with ``segmenter``, on the dataset's top camera."""
     from omnivla.perception.pipeline import SensorPipeline
-    from omnivla.perception.samples import SampleTransform
 
-    repo_id, root = dataset
-    pipe = SensorPipeline.from_config(
+    return SensorPipeline.from_config(
         {"thermal": {"plugin": "thermal"}},
         {"mode": mode},
         {"plugin": segmenter},
         {"plugin": "static"},
         rgb_key="observation.images.top",
     )
+
+
+@pytest.mark.parametrize(("mode", "segmenter"), [("rgb", "full"), ("raw", "full"), ("masked", "oracle")])
+def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dataset, mode, segmenter):
+    from omnivla.perception.samples import SampleTransform
+
+    repo_id, root = dataset
+    pipe = thermal_pipeline(mode, segmenter)
     transform = SampleTransform.assemble(pipe)
     source = LeRobotDataset(repo_id, root=root, episodes=[0, 1])
     unused = transform.unused_keys(source.meta.features)
@@ -135,7 +141,6 @@ def test_reading_only_the_columns_the_transform_reads_gives_the_same_samples(dat
 def test_a_segmenter_that_does_not_name_its_keys_gets_every_stream(dataset):
     import dataclasses
 
-    from omnivla.perception.pipeline import SensorPipeline
     from omnivla.perception.samples import SampleTransform
     from omnivla.perception.segmenter import Segmenter
 
@@ -145,13 +150,7 @@ def test_a_segmenter_that_does_not_name_its_keys_gets_every_stream(dataset):
         def segment(self, rgb, phrases, observation=None):
             return np.asarray(observation["observation.sensors.mmwave"]).sum() > 0
 
-    pipe = SensorPipeline.from_config(
-        {"thermal": {"plugin": "thermal"}},
-        {"mode": "masked"},
-        {"plugin": "oracle"},
-        {"plugin": "static"},
-        rgb_key="observation.images.top",
-    )
+    pipe = thermal_pipeline("masked", "oracle")
     pipe = dataclasses.replace(pipe, segmenter=ReadsAnything())
     repo_id, root = dataset
     features = LeRobotDataset(repo_id, root=root, episodes=[0]).meta.features
@@ -212,3 +211,31 @@ def test_the_streams_a_segmenter_reads_are_required_even_when_it_is_wrapped():
                 check_streams(features, pipe, "mine")
         else:
             check_streams(features, pipe, "mine")
+
+
+def test_cached_sensor_images_are_rendered_once_and_equal_the_rendered_ones(dataset, monkeypatch):
+    from omnivla.data.datamodule import PipelineDataset
+    from omnivla.perception.pipeline import SensorPipeline
+    from omnivla.perception.samples import SampleTransform
+
+    pipe = thermal_pipeline("masked", "oracle")
+    transform = SampleTransform.assemble(pipe)
+    repo_id, root = dataset
+    frames = ChunkedFrames(LeRobotDataset(repo_id, root=root, episodes=[0]), CHUNK, memory_mb=64)
+    renders: list[int] = []
+    images = SensorPipeline.images
+    monkeypatch.setattr(SensorPipeline, "images", lambda *a, **k: renders.append(1) or images(*a, **k))
+    cached, uncached = PipelineDataset(frames, transform, cache_mb=64), PipelineDataset(frames, transform)
+    for _ in range(3):
+        for i in (0, 5):
+            want, got = uncached[i], cached[i]
+            assert list(got) == list(want)
+            for key, value in want.items():
+                if isinstance(value, torch.Tensor):
+                    torch.testing.assert_close(got[key], value, rtol=0, atol=0, msg=key)
+    assert len(renders) == 3 * 2 + 2  # the uncached dataset renders each time, the cached one once per item
+    # a budget smaller than one item's images caches nothing: every read renders
+    tiny_budget = PipelineDataset(frames, transform, cache_mb=0.001)
+    renders.clear()
+    tiny_budget[0], tiny_budget[0]
+    assert len(renders) == 2

@@ -221,3 +221,25 @@ def test_checkpoint_given_from_home_evaluates_the_rig_it_recorded(checkpoint, tm
     home_path = f"~/{checkpoint.parent.name}/{checkpoint.name}"
     summary = evaluate(eval_cfg(home_path, trials=1, videos=0), tmp_path)
     assert summary["thermal"]["trials"] == 1
+
+
+def test_evaluation_is_reproducible_whatever_the_random_state_before_it(checkpoint, tmp_path, monkeypatch):
+    """The flow-matching noise is seeded per trial: a rerun (or the evaluation after training) scores the
+    same, action for action."""
+    import torch
+
+    from omnivla.eval.evaluate import evaluate
+    from omnivla.inference import OmniVLAPolicy
+
+    actions: list[np.ndarray] = []
+    select = OmniVLAPolicy.select_action
+    monkeypatch.setattr(
+        OmniVLAPolicy, "select_action", lambda self, obs: actions.append(select(self, obs)) or actions[-1]
+    )
+    runs = []
+    for state in (1, 2):
+        torch.manual_seed(state)
+        actions.clear()
+        evaluate(eval_cfg(checkpoint, videos=0), tmp_path / str(state))
+        runs.append(np.stack(actions))
+    np.testing.assert_array_equal(runs[0], runs[1])

@@ -6,6 +6,8 @@ backbone:
   pretrained: ${backbone.hub_id}
   tiny: null
 train:
+  # no planar shift augmentation (the paper trains on its demonstrations as recorded)
+  planar_shift_px: 0
   state_dropout: 0.0
   max_steps: 50000
   batch_size: 32

@@ -7,11 +7,13 @@ backbone:
     vision_hidden: 32
     vision_layers: 1
 train:
+  planar_shift_px: 0
   state_dropout: 0.0
   max_steps: 300
   batch_size: 8
   num_workers: 0
-  # decode the columns read into memory once when they fit (frames.ChunkedFrames); 0 reads from Arrow
+  # decode the columns read into memory once when they fit (frames.ChunkedFrames) and keep the sensor images
+  # rendered from them (up to as many MiB again); 0 reads from Arrow and renders every time
   memory_mb: 4096
   log_every_n_steps: 5
   checkpoint_every_n_steps: 30

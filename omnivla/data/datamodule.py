@@ -23,17 +23,33 @@ log = logging.getLogger(__name__)
 
 
 class PipelineDataset(Dataset):
-    """Wraps a LeRobotDataset (or :class:`ChunkedFrames`); each item passes through the sample transform."""
+    """Wraps a LeRobotDataset (or :class:`ChunkedFrames`); each item passes through the sample transform.
 
-    def __init__(self, dataset, transform: SampleTransform) -> None:
+    ``cache_mb`` > 0 keeps each item's sensor images once rendered, up to that many MiB: a training run reads
+    every frame once per epoch, and the rendering (calibration, segmentation, blending) gives the same images
+    every time, so it is done once per frame instead of once per epoch.
+    """
+
+    def __init__(self, dataset, transform: SampleTransform, cache_mb: float = 0) -> None:
         self.dataset = dataset
         self.transform = transform
+        self.cache_bytes = int(cache_mb * 2**20)
+        self._cache: dict[int, dict[str, torch.Tensor]] = {}
+        self._cached_bytes = 0
 
     def __len__(self) -> int:
         return len(self.dataset)
 
     def __getitem__(self, index: int) -> dict[str, Any]:
-        return self.transform(self.dataset[index])
+        sample = self.dataset[index]
+        images = self._cache.get(index)
+        if images is None:
+            images = self.transform.images(sample)
+            size = sum(t.numel() * t.element_size() for t in images.values())
+            if self._cached_bytes + size <= self.cache_bytes:
+                self._cache[index] = images
+                self._cached_bytes += size
+        return self.transform(sample, images)
 
 
 class OmniVLADataModule(L.LightningDataModule):
@@ -108,7 +124,9 @@ class OmniVLADataModule(L.LightningDataModule):
         unused = self.transform.unused_keys(dataset.meta.features)
         kept = [c for c in dataset.hf_dataset.column_names if c not in unused]
         return PipelineDataset(
-            ChunkedFrames(dataset, self.chunk_size, columns=kept, memory_mb=self.memory_mb), self.transform
+            ChunkedFrames(dataset, self.chunk_size, columns=kept, memory_mb=self.memory_mb),
+            self.transform,
+            cache_mb=self.memory_mb,
         )
 
     def setup(self, stage: str | None = None) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from omnivla.data.augment import PlanarFrame
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.paths import user_path
 from omnivla.registry import DATA_SOURCES
@@ -24,6 +25,9 @@ class DatasetSource:
     revision: str | None = None
     #: simulated data: each sensor's rig (:mod:`omnivla.sensors.rig`); evaluation simulates the same ones
     rigs: dict[str, dict] | None = None
+    #: a top camera over a planar table with actions in its x/y (the tabletop): the frame that planar shift
+    #: augmentation needs (:mod:`omnivla.data.augment`); None where that does not hold
+    planar_frame: PlanarFrame | None = None
 
 
 def sensor_rigs(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> tuple[tuple[str, ...], dict]:
@@ -67,7 +71,22 @@ def synthetic_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> Dat
         sensor_params=rigs,
     )
     repo_id, root = ensure_synthetic_dataset(spec, user_path(data_cfg.dir, "data.dir"))
-    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
+    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs, planar_frame=tabletop_frame(spec.image_size))
+
+
+def tabletop_frame(image_size: tuple[int, int]) -> PlanarFrame:
+    """The tabletop's top camera: an orthographic view of the workspace, rows running against y; state and
+    action are (x, y, z, opening)."""
+    from omnivla.sensors.scene import WORKSPACE
+
+    height, width = image_size
+    return PlanarFrame(
+        metres_per_px=(
+            (WORKSPACE.xmax - WORKSPACE.xmin) / width,
+            -(WORKSPACE.ymax - WORKSPACE.ymin) / height,
+        ),
+        xy_dims=(0, 1),
+    )
 
 
 @DATA_SOURCES.register("mujoco")

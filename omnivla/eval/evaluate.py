@@ -13,6 +13,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
+import torch
 from omegaconf import DictConfig, ListConfig
 from tqdm.auto import tqdm
 
@@ -120,6 +121,8 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
             for task in tasks:
                 for i in range(cfg.trials):
                     video = out_dir / "videos" / f"{task}_{i:03d}.mp4" if i < cfg.videos else None
+                    # the flow-matching noise too: a trial scores the same standalone and after training
+                    torch.manual_seed(cfg.seed + i)
                     result = run_trial(policy, sim, task, cfg.seed + i, max_steps, video=video)
                     results.append(result)
                     trial_file = out_dir / "trials" / f"{task}_{i:03d}.json"

@@ -99,10 +99,19 @@ class SampleTransform:
     def reads_precomputed(self) -> bool:
         return any(isinstance(step, ReadPrecomputed) for step in self.steps)
 
-    def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
-        out = {k: v for k, v in sample.items() if not k.startswith(SAMPLE_ONLY_PREFIXES)}
+    def images(self, sample: Mapping[str, Any]) -> dict[str, torch.Tensor]:
+        """The policy images the steps make from ``sample``."""
+        out: dict[str, torch.Tensor] = {}
         for step in self.steps:
             out.update(step(sample))
+        return out
+
+    def __call__(
+        self, sample: Mapping[str, Any], images: Mapping[str, torch.Tensor] | None = None
+    ) -> dict[str, Any]:
+        """The policy sample; ``images``: this sample's :meth:`images`, computed before (a cache)."""
+        out = {k: v for k, v in sample.items() if not k.startswith(SAMPLE_ONLY_PREFIXES)}
+        out.update(self.images(sample) if images is None else images)
         return out
 
     def unused_keys(self, features: Collection[str]) -> set[str]:

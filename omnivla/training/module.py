@@ -7,6 +7,8 @@ from typing import Any
 import lightning as L
 import torch
 
+from omnivla.data.augment import PlanarShift
+
 STATE_KEY = "observation.state"
 
 
@@ -31,7 +33,13 @@ class OmniVLAModule(L.LightningModule):
     """
 
     def __init__(
-        self, policy, preprocessor, postprocessor, max_steps: int, state_dropout: float = 0.0
+        self,
+        policy,
+        preprocessor,
+        postprocessor,
+        max_steps: int,
+        state_dropout: float = 0.0,
+        augment: PlanarShift | None = None,
     ) -> None:
         super().__init__()
         if not 0.0 <= state_dropout < 1.0:
@@ -41,8 +49,11 @@ class OmniVLAModule(L.LightningModule):
         self.postprocessor = postprocessor
         self.max_steps = max_steps
         self.state_dropout = float(state_dropout)
+        self.augment = augment
 
     def _loss(self, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, Any]]:
+        if self.training and self.augment is not None:
+            batch = self.augment(batch)
         batch = self.preprocessor(batch)
         if self.training and self.state_dropout > 0:
             batch = drop_state(batch, self.state_dropout)

@@ -13,6 +13,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from omegaconf import DictConfig, OmegaConf
 
 from omnivla.backbones.base import format_parameter_report, parameter_report
+from omnivla.data.augment import PlanarShift
 from omnivla.data.datamodule import OmniVLADataModule
 from omnivla.data.sources import resolve_source
 from omnivla.paths import optional_user_path, user_path
@@ -156,8 +157,34 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
         postprocessor,
         max_steps=cfg.train.max_steps,
         state_dropout=cfg.train.get("state_dropout", 0.0),
+        augment=planar_shift(int(cfg.train.get("planar_shift_px") or 0), source, inputs, pipeline),
     )
     return module, datamodule
+
+
+def planar_shift(max_px: int, source, inputs: dict, pipeline: SensorPipeline) -> PlanarShift | None:
+    """``train.planar_shift_px`` (:mod:`omnivla.data.augment`) where the data has a planar frame (the
+    tabletop); data without one (MuJoCo's joint space, a recorded dataset) trains without it, as logged."""
+    if max_px < 0:
+        raise ValueError(f"train.planar_shift_px must be >= 0 (pixels), got {max_px}")
+    if max_px == 0:
+        return None
+    if source.planar_frame is None:
+        log.warning(
+            "train.planar_shift_px=%d is not applied: %s has no planar frame (a top camera over a table "
+            "with actions in its x/y); it trains without the augmentation",
+            max_px,
+            source.repo_id,
+        )
+        return None
+    cameras = [k for k, ft in inputs.items() if ft.type is FeatureType.VISUAL]
+    others = [k for k in cameras if k != pipeline.rgb_key and k not in pipeline.sensor_image_keys]
+    if others:
+        raise ValueError(
+            f"train.planar_shift_px shifts the top camera's frame; the policy also sees {others}, which do "
+            f"not move with it: set train.planar_shift_px=0"
+        )
+    return PlanarShift(source.planar_frame, max_px, tuple(cameras))
 
 
 def train(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
