@@ -16,9 +16,7 @@ from typing import Any
 
 import torch
 import torch.nn.functional as F
-
-STATE_KEY = "observation.state"
-ACTION_KEY = "action"
+from lerobot.utils.constants import ACTION, OBS_STATE
 
 
 @dataclass(frozen=True)
@@ -44,7 +42,7 @@ class PlanarShift:
             raise ValueError(f"max_px must be >= 0 (pixels), got {self.max_px}")
 
     def __call__(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> dict[str, Any]:
-        state = batch[STATE_KEY]
+        state = batch[OBS_STATE]
         n = state.shape[0]
         shifts = torch.randint(-self.max_px, self.max_px + 1, (n, 2), generator=generator)
         return shift_batch(batch, shifts, self.frame, self.image_keys)
@@ -59,7 +57,7 @@ def shift_batch(
     for key in image_keys:
         out[key] = _shift_images(batch[key], shifts)
     metres = shifts.to(torch.float32) * torch.tensor(frame.metres_per_px, dtype=torch.float32)
-    for key in (STATE_KEY, ACTION_KEY):
+    for key in (OBS_STATE, ACTION):
         value = batch[key]
         offset = torch.zeros(value.shape[0], value.shape[-1], dtype=value.dtype)
         offset[:, list(frame.xy_dims)] = metres.to(value.dtype)

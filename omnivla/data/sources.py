@@ -13,6 +13,7 @@ from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.paths import user_path
 from omnivla.registry import DATA_SOURCES
 from omnivla.sensors.rig import simulated_rigs
+from omnivla.sensors.scene import WORKSPACE
 
 
 @dataclass
@@ -77,8 +78,6 @@ def synthetic_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> Dat
 def tabletop_frame(image_size: tuple[int, int]) -> PlanarFrame:
     """The tabletop's top camera: an orthographic view of the workspace, rows running against y; state and
     action are (x, y, z, opening)."""
-    from omnivla.sensors.scene import WORKSPACE
-
     height, width = image_size
     return PlanarFrame(
         metres_per_px=(
