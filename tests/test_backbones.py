@@ -72,6 +72,24 @@ def test_each_sensor_image_goes_through_its_own_projector(backbone, assets):
     torch.testing.assert_close(after[:, n:], before[:, n:], rtol=0, atol=0)
 
 
+def test_cameras_share_one_vision_pass_with_the_tokens_each_would_get_alone(assets):
+    """SmolVLA's cameras go through the vision encoder as one batch; each camera's tokens equal those of
+    encoding it alone, through its own projector."""
+    _, policy, pre, _ = make_tiny("smolvla", SENSORS, assets)
+    policy.eval()
+    images, _ = policy.prepare_images(pre(batch([*SENSORS, CAMERA])))
+    with torch.no_grad():
+        together = policy.model.embed_images(list(images))
+        alone = [
+            policy.model.embed_image(image, key)
+            for image, key in zip(images, policy.model.image_keys, strict=True)
+        ]
+    assert len(together) == len(images) == 3
+    for key, got, want in zip(policy.model.image_keys, together, alone, strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6, msg=key)
+    assert not torch.allclose(together[0], together[2])  # thermal and the RGB camera differ
+
+
 ROUND_TRIP = """
 import json, sys, torch
 sys.path.insert(0, {root!r})

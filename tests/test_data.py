@@ -169,6 +169,36 @@ def test_in_memory_frames_fall_back_to_arrow_when_they_do_not_fit(dataset):
             torch.testing.assert_close(big[3][key], value, rtol=0, atol=0, msg=key)
 
 
+def test_in_memory_columns_are_read_from_arrow_as_row_formatting_gives_them(dataset):
+    """Every column (PNG images, label maps, sensor arrays, scalars) is read whole from Arrow, not formatted
+    row by row, and equals the row-formatted column in values, shape and dtype."""
+    from omnivla.data.frames import _arrow_column_array, _column_array
+
+    repo_id, root = dataset
+    rows = LeRobotDataset(repo_id, root=root, episodes=[1, 2]).hf_dataset.with_format("numpy")
+    first = rows[0]
+    for key in rows.column_names:
+        by_row = np.stack(list(rows[key]))
+        from_arrow = _arrow_column_array(rows, key)
+        assert from_arrow is not None, key
+        np.testing.assert_array_equal(from_arrow, by_row, err_msg=key)
+        column = _column_array(rows, key, first[key])
+        assert column.dtype == by_row.dtype and column.shape == by_row.shape, key
+
+
+def test_a_selection_of_rows_is_formatted_row_by_row(dataset):
+    """Arrow's row order is not a ``select``-ed dataset's, so such a column falls back to row formatting."""
+    from omnivla.data.frames import _arrow_column_array, _column_array
+
+    repo_id, root = dataset
+    rows = LeRobotDataset(repo_id, root=root, episodes=[0]).hf_dataset.select([5, 2, 7]).with_format("numpy")
+    assert _arrow_column_array(rows, "observation.state") is None
+    np.testing.assert_array_equal(
+        _column_array(rows, "observation.state", rows[0]["observation.state"]),
+        np.stack(list(rows["observation.state"])),
+    )
+
+
 def test_frame_reader_reads_frames_by_episode_and_by_index(dataset):
     from omnivla.data.frames import FrameReader, episode_range
 

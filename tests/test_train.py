@@ -70,6 +70,26 @@ def test_training_samples_are_eq3_inside_the_object_masks_and_rgb_outside(sensor
     assert checked >= 3
 
 
+def test_gradient_norm_and_loss_terms_are_logged_on_every_logging_step(tiny_overrides, tmp_path):
+    """They are computed only on the steps the trainer writes (every log_every_n_steps); each written row
+    must still carry them."""
+    import csv
+
+    overrides = [
+        *tiny_overrides,
+        "train.max_steps=6",
+        "train.log_every_n_steps=2",
+        "train.val_check_interval=6",
+    ]
+    train(compose_config(overrides, tmp_path), tmp_path)
+    with open(tmp_path / "csv" / "metrics.csv") as f:
+        rows = [row for row in csv.DictReader(f) if row.get("train/loss")]
+    assert len(rows) == 3
+    for row in rows:
+        assert row["train/grad_norm"] and float(row["train/grad_norm"]) > 0, row
+        assert row["train/losses_after_forward"], row
+
+
 def test_train_exports_a_policy_and_resumes_from_the_lightning_checkpoint(tiny_overrides, tmp_path):
     overrides = [
         *tiny_overrides,

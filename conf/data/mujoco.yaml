@@ -3,7 +3,7 @@
 kind: mujoco
 dir: data
 tasks: ${oc.dict.keys:sensor}        # the run's sensors name its tasks; also pick_place (everyday objects)
-sensors: [thermal, mmwave, acoustic]
+sensors: []                          # sensors recorded besides the run's own (as data=synthetic)
 episodes_per_task: 4
 episode_length: 60
 image_size: [96, 96]

@@ -3,7 +3,9 @@ kind: synthetic
 dir: data
 # the run's sensors name its tasks (sensor=thermal trains on the thermal task; sensor=all on all three)
 tasks: ${oc.dict.keys:sensor}
-sensors: [thermal, mmwave, acoustic]
+# sensors simulated besides the run's own (always recorded), e.g. [thermal, mmwave, acoustic] for one dataset
+# that every sensor's policy can train on; none by default: a thermal run records no radar cube (98 KB a frame)
+sensors: []
 episodes_per_task: 100   # the paper's number of demonstrations per task
 episode_length: 30
 image_size: [64, 64]

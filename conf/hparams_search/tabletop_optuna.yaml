@@ -29,5 +29,5 @@ hydra:
       seed: ${seed}
       n_startup_trials: 4
     params:
-      backbone.policy.optimizer_lr: tag(log, interval(1e-4, 3e-3))
-      train.max_steps: choice(600, 1200, 2400)
+      backbone.policy.optimizer_lr: tag(log, interval(5e-4, 8e-3))
+      train.max_steps: choice(750, 1500, 3000)

@@ -1,19 +1,19 @@
 # @package _global_
 # A policy that learns a tabletop task on a laptop CPU: the tiny random backbone (trainable encoder, sin-cos
-# position code), 3000 steps of batch 32, planar shift augmentation, state dropout (README, "Learning at CPU
-# scale"). Tests use preset=smoke.
+# position code, learning rate 4e-3), 1500 steps of batch 32, planar shift augmentation, state dropout (README,
+# "Learning at CPU scale"). Tests use preset=smoke; tests/test_learning.py trains this preset.
 data:
   # all 100 demonstrations train, as in the paper (closed-loop evaluation at new placements is the measure);
-  # 80 (val_fraction 0.2) gave 60% where 100 gave 76%
+  # on the earlier recipe (3000 steps at 1e-3, 6-pixel shift), 80 (val_fraction 0.2) gave 60% where 100 gave 76%
   val_fraction: 0.0
 train:
-  # planar shift augmentation (README, "Learning at CPU scale"): each training image moved by up to 6 pixels,
+  # planar shift augmentation (README, "Learning at CPU scale"): each training image moved by up to 10 pixels,
   # the state's and action's x/y by as much on the table, so 100 placements become as many as there are
   # batches; off where the data has no planar frame (MuJoCo's joint space, a recorded dataset), with a warning
-  planar_shift_px: 6
+  planar_shift_px: 10
   # hide the state from half the training samples, so the images must say where to go
   state_dropout: 0.5
-  max_steps: 3000
+  max_steps: 1500
   batch_size: 32
   num_workers: 0
   # decode the columns read into memory once when they fit (frames.ChunkedFrames) and keep the sensor images

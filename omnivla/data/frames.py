@@ -16,7 +16,9 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from typing import Any
 
+import cv2
 import numpy as np
+import pyarrow as pa
 import torch
 from torch.utils.data import Dataset
 
@@ -71,7 +73,7 @@ class ChunkedFrames(Dataset):
         row_bytes = sum(np.asarray(v).nbytes for v in first.values())
         if row_bytes * len(self.rows) > memory_mb * 2**20:
             return None
-        return {key: np.stack(list(self.rows[key])) for key in first}
+        return {key: _column_array(self.rows, key, first[key]) for key in first}
 
     def _row(self, idx: int) -> dict[str, Any]:
         if self._columns is None:
@@ -102,6 +104,58 @@ class ChunkedFrames(Dataset):
         item["action_is_pad"] = torch.from_numpy((wanted < start) | (wanted >= end))
         item["task"] = self._tasks[int(row["task_index"])]
         return item
+
+
+def _column_array(rows, key: str, first_value) -> np.ndarray:
+    """Column ``key`` of ``rows`` (a NumPy-formatted ``datasets.Dataset``) as one array, as row formatting
+    would give it: read straight from Arrow (images decoded by OpenCV), ~20x faster than formatting 3000
+    rows one by one; a column it cannot read that way, or whose first or last row differs, is formatted
+    row by row."""
+    fast = _arrow_column_array(rows, key)
+    first = np.asarray(first_value)
+    if fast is not None and fast.shape[1:] == first.shape and np.array_equal(fast[0], first):
+        last = np.asarray(rows[len(rows) - 1][key])
+        if np.array_equal(fast[-1], last):
+            return fast.astype(first.dtype, copy=False)
+    return np.stack(list(rows[key]))
+
+
+def _arrow_column_array(rows, key: str) -> np.ndarray | None:
+    if getattr(rows, "_indices", None) is not None:  # a selection of rows: Arrow's order is not the rows'
+        return None
+    column = rows.data.column(key).combine_chunks()
+    if column.null_count:
+        return None
+    if pa.types.is_struct(column.type) and column.type.get_field_index("bytes") >= 0:
+        return _decode_images(column.field("bytes").to_pylist())
+    values = column.storage if isinstance(column.type, pa.ExtensionType) else column
+    shape = []
+    while pa.types.is_list(values.type) or pa.types.is_fixed_size_list(values.type):
+        lengths = values.value_lengths().unique() if pa.types.is_list(values.type) else None
+        if lengths is not None and len(lengths) != 1:
+            return None  # ragged
+        size = lengths[0].as_py() if lengths is not None else values.type.list_size
+        shape.append(size)
+        values = values.flatten()
+    if not (
+        pa.types.is_integer(values.type)
+        or pa.types.is_floating(values.type)
+        or pa.types.is_boolean(values.type)
+    ):
+        return None
+    return values.to_numpy(zero_copy_only=False).reshape(len(column), *shape)
+
+
+def _decode_images(encoded: list[bytes | None]) -> np.ndarray | None:
+    images = []
+    for data in encoded:
+        image = None if data is None else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            return None
+        images.append(
+            cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if image.ndim == 3 and image.shape[2] == 3 else image
+        )
+    return np.stack(images)
 
 
 class FrameReader:

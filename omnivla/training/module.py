@@ -66,10 +66,19 @@ class OmniVLAModule(L.LightningModule):
             raise FloatingPointError(f"non-finite training loss {loss.item()} at step {self.global_step}")
         bs = batch["action"].shape[0]
         self.log("train/loss", loss, prog_bar=True, batch_size=bs, sync_dist=False)
-        for key, value in info.items():
-            if key != "loss" and isinstance(value, int | float):
-                self.log(f"train/{key}", float(value), batch_size=bs)
+        if self._logs_this_step():
+            for key, value in info.items():
+                if key != "loss" and isinstance(value, int | float):
+                    self.log(f"train/{key}", float(value), batch_size=bs)
         return loss
+
+    def _logs_this_step(self) -> bool:
+        """Whether the trainer writes this step's logs (every ``log_every_n_steps``): the per-step extras
+        and the gradient norm are computed only then, since on a small CPU run they cost ~10% of a step."""
+        trainer = self._trainer
+        if trainer is None or not trainer.log_every_n_steps:
+            return trainer is None
+        return (self.global_step + 1) % trainer.log_every_n_steps == 0
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         loss, _ = self._loss(batch)
@@ -77,6 +86,8 @@ class OmniVLAModule(L.LightningModule):
         return loss
 
     def on_before_optimizer_step(self, optimizer) -> None:
+        if not self._logs_this_step():
+            return
         norms = [p.grad.detach().norm() for p in self.policy.parameters() if p.grad is not None]
         if norms:
             self.log("train/grad_norm", torch.stack(norms).norm(), batch_size=1)

@@ -22,14 +22,21 @@ def _pipeline(cfg):
 
 
 def test_simulated_data_uses_the_configured_board(tmp_path):
-    cfg = compose_config(["sensor=mmwave_iwr6843isk"], tmp_path)
+    cfg = compose_config(["sensor=mmwave_iwr6843isk", "data.sensors=[thermal]"], tmp_path)
     names, rigs = sensor_rigs(cfg.data, cfg.sensor)
     simulated = build_sensors(SyntheticSpec(sensors=names, sensor_params=rigs))
     # TI IWR6843ISK: 3 TX x 4 RX; this config's chirp profile, 64 chirps of 256 samples (the board file's
     # values would pass trivially, so the shape is compared with the pipeline's sensor, built independently)
     assert simulated["mmwave"].raw_spec() == _pipeline(cfg).sensors["mmwave"].raw_spec()
     assert simulated["mmwave"].raw_spec().shape == (3, 4, 64, 256, 2)
-    assert simulated["thermal"].raw_spec().shape == (24, 32)  # data.sensors not configured: defaults
+    assert simulated["thermal"].raw_spec().shape == (24, 32)  # in data.sensors, not configured: defaults
+
+
+def test_only_the_configured_sensors_are_simulated_by_default(tmp_path):
+    """A thermal run's dataset records no radar cube or microphone samples it would never read."""
+    for overrides, expected in [([], ("thermal",)), (["sensor=all"], ("thermal", "mmwave", "acoustic"))]:
+        cfg = compose_config(overrides, tmp_path)
+        assert sensor_rigs(cfg.data, cfg.sensor)[0] == expected, overrides
 
 
 def test_configured_sensors_are_simulated_without_editing_the_data_config(tmp_path):

@@ -31,11 +31,26 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
         return self.vlm_with_expert.get_vlm_model().connector
 
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
+        return self.projector_for(image_key)(self._encode([image])[0])
+
+    def embed_images(self, images: list[torch.Tensor]) -> list[torch.Tensor]:
+        """Every camera's tokens, in ``image_keys`` order. The vision encoder is shared by all cameras, so
+        same-sized images go through it as one batch: one pass instead of one per camera, which on a small
+        CPU model (where a step costs its kernel launches, not its FLOPs) saves about a tenth of a step."""
+        hiddens = self._encode(images)
+        return [self.projector_for(key)(hidden) for key, hidden in zip(self.image_keys, hiddens, strict=True)]
+
+    def _encode(self, images: list[torch.Tensor]) -> list[torch.Tensor]:
         vision = self.vlm_with_expert.get_vlm_model().vision_model
-        hidden = vision(
-            pixel_values=image.to(dtype=vision.dtype), patch_attention_mask=None
-        ).last_hidden_state
-        return self.projector_for(image_key)(hidden)
+
+        def encode(pixels: torch.Tensor) -> torch.Tensor:
+            return vision(
+                pixel_values=pixels.to(dtype=vision.dtype), patch_attention_mask=None
+            ).last_hidden_state
+
+        if len(images) > 1 and len({tuple(image.shape[1:]) for image in images}) == 1:
+            return list(encode(torch.cat(images)).split([image.shape[0] for image in images]))
+        return [encode(image) for image in images]
 
     def _special_tokens(self, tokens: torch.Tensor, bsize: int) -> torch.Tensor:
         emb = self.vlm_with_expert.embed_language_tokens(tokens.to(device=self.vlm_with_expert.vlm.device))
@@ -44,9 +59,10 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
     def embed_prefix(self, images, img_masks, lang_tokens, lang_masks, state=None):
         """Image tokens (in image_keys order) + lerobot's own language/state embedding."""
         embs, pad_masks = [], []
-        for key, img, img_mask in zip(self.image_keys, images, img_masks, strict=True):
+        tokens = self.embed_images(list(images)) if images else []
+        for img, img_mask, image_tokens in zip(images, img_masks, tokens, strict=True):
             bsize = img.shape[0]
-            parts = [self.embed_image(img, key)]
+            parts = [image_tokens]
             parts[0] = parts[0] * torch.tensor(parts[0].shape[-1] ** 0.5, dtype=parts[0].dtype)
             if self.add_image_special_tokens:
                 parts = [
