@@ -176,13 +176,13 @@ def test_in_memory_columns_are_read_from_arrow_as_row_formatting_gives_them(data
 
     repo_id, root = dataset
     rows = LeRobotDataset(repo_id, root=root, episodes=[1, 2]).hf_dataset.with_format("numpy")
-    first = rows[0]
+    first, last = rows[0], rows[len(rows) - 1]
     for key in rows.column_names:
         by_row = np.stack(list(rows[key]))
         from_arrow = _arrow_column_array(rows, key)
         assert from_arrow is not None, key
         np.testing.assert_array_equal(from_arrow, by_row, err_msg=key)
-        column = _column_array(rows, key, first[key])
+        column = _column_array(rows, key, first[key], last[key])
         assert column.dtype == by_row.dtype and column.shape == by_row.shape, key
 
 
@@ -194,7 +194,7 @@ def test_a_selection_of_rows_is_formatted_row_by_row(dataset):
     rows = LeRobotDataset(repo_id, root=root, episodes=[0]).hf_dataset.select([5, 2, 7]).with_format("numpy")
     assert _arrow_column_array(rows, "observation.state") is None
     np.testing.assert_array_equal(
-        _column_array(rows, "observation.state", rows[0]["observation.state"]),
+        _column_array(rows, "observation.state", rows[0]["observation.state"], rows[2]["observation.state"]),
         np.stack(list(rows["observation.state"])),
     )
 

@@ -73,7 +73,8 @@ class ChunkedFrames(Dataset):
         row_bytes = sum(np.asarray(v).nbytes for v in first.values())
         if row_bytes * len(self.rows) > memory_mb * 2**20:
             return None
-        return {key: _column_array(self.rows, key, first[key]) for key in first}
+        last = self.rows[len(self.rows) - 1]
+        return {key: _column_array(self.rows, key, first[key], last[key]) for key in first}
 
     def _row(self, idx: int) -> dict[str, Any]:
         if self._columns is None:
@@ -106,17 +107,20 @@ class ChunkedFrames(Dataset):
         return item
 
 
-def _column_array(rows, key: str, first_value) -> np.ndarray:
+def _column_array(rows, key: str, first_value, last_value) -> np.ndarray:
     """Column ``key`` of ``rows`` (a NumPy-formatted ``datasets.Dataset``) as one array, as row formatting
     would give it: read straight from Arrow (images decoded by OpenCV), ~20x faster than formatting 3000
     rows one by one; a column it cannot read that way, or whose first or last row differs, is formatted
     row by row."""
     fast = _arrow_column_array(rows, key)
     first = np.asarray(first_value)
-    if fast is not None and fast.shape[1:] == first.shape and np.array_equal(fast[0], first):
-        last = np.asarray(rows[len(rows) - 1][key])
-        if np.array_equal(fast[-1], last):
-            return fast.astype(first.dtype, copy=False)
+    if (
+        fast is not None
+        and fast.shape[1:] == first.shape
+        and np.array_equal(fast[0], first)
+        and np.array_equal(fast[-1], np.asarray(last_value))
+    ):
+        return fast.astype(first.dtype, copy=False)
     return np.stack(list(rows[key]))
 
 

@@ -6,10 +6,9 @@ from typing import Any
 
 import lightning as L
 import torch
+from lerobot.utils.constants import OBS_STATE
 
 from omnivla.data.augment import PlanarShift
-
-STATE_KEY = "observation.state"
 
 
 def drop_state(batch: dict[str, Any], p: float) -> dict[str, Any]:
@@ -20,9 +19,9 @@ def drop_state(batch: dict[str, Any], p: float) -> dict[str, Any]:
     so the image path is trained on every frame, not only on the few where the state says nothing (the
     episode's start). The policy still reads the state at inference.
     """
-    state = batch[STATE_KEY]
+    state = batch[OBS_STATE]
     keep = (torch.rand(state.shape[0], device=state.device) >= p).to(state.dtype)
-    return {**batch, STATE_KEY: state * keep.view(-1, *([1] * (state.dim() - 1)))}
+    return {**batch, OBS_STATE: state * keep.view(-1, *([1] * (state.dim() - 1)))}
 
 
 class OmniVLAModule(L.LightningModule):
