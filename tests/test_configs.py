@@ -129,6 +129,51 @@ def test_tiny_schedule_applies_to_the_tiny_backbone_and_a_user_override_wins(tmp
     assert config.optimizer_lr == cfg.backbone.tiny_policy.optimizer_lr
 
 
+def tiny_learning_rates(backbone: str, tmp_path: Path, overrides: list[str]) -> tuple[list[float], float]:
+    """The learning rate of every step of a tiny run, from the module's own optimizer and scheduler."""
+    import torch
+
+    from omnivla.training.module import OmniVLAModule
+
+    overrides = ["preset=tiny", f"backbone={backbone}", f"backbone.assets_dir={tmp_path}", *overrides]
+    cfg = compose_config(overrides)
+    config = build_plugin(BACKBONES, cfg.backbone, "backbone").make_config({}, {}, [], {}, "cpu")
+
+    class Policy(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.config = config
+            self.weight = torch.nn.Parameter(torch.zeros(1))
+
+    module = OmniVLAModule(Policy(), None, None, max_steps=cfg.train.max_steps)
+    schedule = module.configure_optimizers()
+    optimizer, scheduler = schedule["optimizer"], schedule["lr_scheduler"]["scheduler"]
+    rates = []
+    for _ in range(cfg.train.max_steps + 1):
+        rates.append(optimizer.param_groups[0]["lr"])
+        optimizer.step()
+        scheduler.step()
+    return rates, config.optimizer_lr
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+@pytest.mark.parametrize("max_steps", [1500, 600])
+def test_the_tiny_schedule_warms_up_over_its_steps_then_decays_to_the_end_of_training(
+    backbone, max_steps, tmp_path
+):
+    # lerobot shrinks warm-up and decay by max_steps / scheduler_decay_steps: 100 warm-up steps of a
+    # 30000-step schedule would become none in a 1500-step run
+    rates, peak = tiny_learning_rates(backbone, tmp_path, [f"train.max_steps={max_steps}"])
+    warmup = 100
+    assert rates[0] < 0.02 * peak  # starts near zero, not at the peak
+    assert rates[warmup // 2] == pytest.approx(peak / 2, rel=0.05)  # linear: half way at half the warm-up
+    assert abs(rates.index(max(rates)) - warmup) <= 1 and max(rates) == pytest.approx(peak, rel=0.02)
+    assert all(a < b for a, b in zip(rates[: warmup - 1], rates[1:warmup], strict=True))  # rising throughout
+    # lerobot's cosine runs over the whole training (from step 0): half the peak half way through
+    assert rates[max_steps // 2] == pytest.approx(peak / 2, rel=0.05)
+    assert rates[max_steps] < 0.01 * peak  # decayed by the last step, whatever max_steps is
+
+
 def test_a_list_of_sensors_names_the_run_and_its_wandb_group(tmp_path):
     cfg = compose_config(["sensor=[thermal,mmwave]"], tmp_path)
     assert cfg.run_name == "smolvla-thermal+mmwave-masked"  # not "smolvla-None-masked"

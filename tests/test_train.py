@@ -245,3 +245,34 @@ def test_state_dropout_hides_the_state_of_some_samples_in_training_only():
     assert (seen[0] == 0).all(dim=1).sum() > 40 and (seen[1] == 1).all()  # never at evaluation
     with pytest.raises(ValueError, match="train.state_dropout"):
         OmniVLAModule(Policy(), None, None, max_steps=1, state_dropout=1.0)
+
+
+def test_state_dropout_can_hide_only_where_the_arm_is_and_keep_its_height_and_jaw():
+    from omnivla.training.module import drop_state
+
+    torch.manual_seed(0)
+    state = torch.randn(2000, 4) + 3.0  # x, y, z, opening (the tabletop's state)
+    out = drop_state({"observation.state": state}, 0.5, dims=(0, 1))["observation.state"]
+    hidden = (out[:, :2] == 0).all(dim=1)
+    assert 0.45 < hidden.float().mean() < 0.55  # about half the samples lose x and y together
+    torch.testing.assert_close(out[:, 2:], state[:, 2:], rtol=0, atol=0)  # height and jaw never hidden
+    torch.testing.assert_close(out[~hidden], state[~hidden], rtol=0, atol=0)
+
+
+def test_state_dropout_dims_planar_needs_a_planar_frame_and_a_bad_choice_is_named(caplog):
+    from types import SimpleNamespace
+
+    from omnivla.data.augment import PlanarFrame
+    from omnivla.training.train import state_dropout_dims
+
+    inputs = {"observation.state": SimpleNamespace(shape=(4,))}
+    table = SimpleNamespace(planar_frame=PlanarFrame((0.01, -0.01), (0, 1)), repo_id="tabletop")
+    joints = SimpleNamespace(planar_frame=None, repo_id="mujoco")
+    assert state_dropout_dims("planar", table, inputs) == (0, 1)
+    assert state_dropout_dims("all", table, inputs) is None and state_dropout_dims([3], table, inputs) == (3,)
+    with caplog.at_level("WARNING"):
+        assert state_dropout_dims("planar", joints, inputs) is None  # joint space: the whole state
+    assert "no planar frame" in caplog.text
+    for bad in ("xy", [4], [-1], 5, [0.5]):
+        with pytest.raises(ValueError, match="train.state_dropout_dims"):
+            state_dropout_dims(bad, table, inputs)

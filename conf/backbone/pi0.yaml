@@ -14,7 +14,8 @@ tiny_policy:
   chunk_size: 10
   n_action_steps: 10
   num_inference_steps: 4
-  scheduler_warmup_steps: 10
+  scheduler_warmup_steps: 100          # 100 steps of warm-up, then cosine decay to the end (as smolvla.yaml)
+  scheduler_decay_steps: ${train.max_steps}
   optimizer_lr: 1.0e-3
 # LoRA (peft, the `lora` extra) on the language model and the action expert: r > 0 trains low-rank adapters
 # there instead of their weights (everything else trains as configured); export merges them into the weights.

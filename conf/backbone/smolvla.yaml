@@ -19,7 +19,12 @@ tiny_policy:
   chunk_size: 10
   n_action_steps: 5   # re-plan every 5 steps (half a chunk): closed-loop corrections
   num_steps: 4
-  scheduler_warmup_steps: 10
+  # the learning rate rises linearly over the first 100 steps, then decays (cosine) to the end of training.
+  # lerobot shrinks both by max_steps / decay_steps (30000 by default), which left 0 warm-up steps: training
+  # seeds 1 and 2 of the main job then ended at 48% and 22% of 50 trials, with 100 steps at 82% and 78%
+  # (whole-state dropout in both)
+  scheduler_warmup_steps: 100
+  scheduler_decay_steps: ${train.max_steps}
   # a short schedule (preset=tiny: 1500 steps) wants a high rate: on the thermal task, at 2000 steps with a
   # 6-pixel shift, 2e-3 gave 56%, 3e-3 64% and 4e-3 80% of 25 held-out trials (README, "Learning at CPU scale")
   optimizer_lr: 4.0e-3

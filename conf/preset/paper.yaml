@@ -9,6 +9,7 @@ train:
   # no planar shift augmentation (the paper trains on its demonstrations as recorded)
   planar_shift_px: 0
   state_dropout: 0.0
+  state_dropout_dims: all
   max_steps: 50000
   batch_size: 32
   num_workers: 8

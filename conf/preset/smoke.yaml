@@ -9,6 +9,7 @@ backbone:
 train:
   planar_shift_px: 0
   state_dropout: 0.0
+  state_dropout_dims: all
   max_steps: 300
   batch_size: 8
   num_workers: 0

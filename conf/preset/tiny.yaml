@@ -1,7 +1,7 @@
 # @package _global_
 # A policy that learns a tabletop task on a laptop CPU: the tiny random backbone (trainable encoder, sin-cos
-# position code, learning rate 4e-3), 1500 steps of batch 32, planar shift augmentation, state dropout (README,
-# "Learning at CPU scale"). Tests use preset=smoke; tests/test_learning.py trains this preset.
+# position code, learning rate 4e-3 after a 100-step warm-up), 1500 steps of batch 32, planar shift
+# augmentation, x/y state dropout (README, "Learning at CPU scale"). Tests use preset=smoke; tests/test_learning.py trains this preset.
 data:
   # all 100 demonstrations train, as in the paper (closed-loop evaluation at new placements is the measure);
   # on the earlier recipe (3000 steps at 1e-3, 6-pixel shift), 80 (val_fraction 0.2) gave 60% where 100 gave 76%
@@ -11,8 +11,12 @@ train:
   # the state's and action's x/y by as much on the table, so 100 placements become as many as there are
   # batches; off where the data has no planar frame (MuJoCo's joint space, a recorded dataset), with a warning
   planar_shift_px: 10
-  # hide the state from half the training samples, so the images must say where to go
+  # hide where the arm is (the state's x/y) from half the training samples, so the images must say where to
+  # go; the height and the jaw stay visible (grasped or not). Hiding the whole state left the policy unsure
+  # whether it held the can: it let go at the next re-plan (training seeds 1 and 3: 82% and 62% of 50 trials;
+  # x/y only: 98% and 96%)
   state_dropout: 0.5
+  state_dropout_dims: planar   # all | planar (x/y where the data has a planar frame; all otherwise) | [i, ...]
   max_steps: 1500
   batch_size: 32
   num_workers: 0

@@ -11,17 +11,22 @@ from lerobot.utils.constants import OBS_STATE
 from omnivla.data.augment import PlanarShift
 
 
-def drop_state(batch: dict[str, Any], p: float) -> dict[str, Any]:
-    """Replace the normalised state of a random ``p`` of the samples by 0 (the dataset mean).
+def drop_state(batch: dict[str, Any], p: float, dims: tuple[int, ...] | None = None) -> dict[str, Any]:
+    """Replace the normalised state (its ``dims``; None: all) of a random ``p`` of the samples by 0 (the
+    dataset mean).
 
     Behaviour cloning with proprioception learns to continue the motion the state already shows and to
     ignore the cameras (the copycat problem); where the state is hidden, only the images tell where to go,
     so the image path is trained on every frame, not only on the few where the state says nothing (the
-    episode's start). The policy still reads the state at inference.
+    episode's start). Hiding only where the arm is (x, y) keeps what the images barely show (the height and
+    the jaw opening: grasped or not). The policy still reads the whole state at inference.
     """
     state = batch[OBS_STATE]
-    keep = (torch.rand(state.shape[0], device=state.device) >= p).to(state.dtype)
-    return {**batch, OBS_STATE: state * keep.view(-1, *([1] * (state.dim() - 1)))}
+    hide = torch.rand(state.shape[0], device=state.device) < p
+    mask = torch.zeros(state.shape[-1], dtype=torch.bool, device=state.device)
+    mask[list(dims) if dims is not None else slice(None)] = True
+    hidden = hide.view(-1, *([1] * (state.dim() - 1))) & mask
+    return {**batch, OBS_STATE: state.masked_fill(hidden, 0.0)}
 
 
 class OmniVLAModule(L.LightningModule):
@@ -39,6 +44,7 @@ class OmniVLAModule(L.LightningModule):
         max_steps: int,
         state_dropout: float = 0.0,
         augment: PlanarShift | None = None,
+        state_dropout_dims: tuple[int, ...] | None = None,
     ) -> None:
         super().__init__()
         if not 0.0 <= state_dropout < 1.0:
@@ -48,6 +54,7 @@ class OmniVLAModule(L.LightningModule):
         self.postprocessor = postprocessor
         self.max_steps = max_steps
         self.state_dropout = float(state_dropout)
+        self.state_dropout_dims = state_dropout_dims
         self.augment = augment
 
     def _loss(self, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, Any]]:
@@ -55,7 +62,7 @@ class OmniVLAModule(L.LightningModule):
             batch = self.augment(batch)
         batch = self.preprocessor(batch)
         if self.training and self.state_dropout > 0:
-            batch = drop_state(batch, self.state_dropout)
+            batch = drop_state(batch, self.state_dropout, self.state_dropout_dims)
         loss, info = self.policy.forward(batch)
         return loss, info or {}
 

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import copy
 import logging
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import lightning as L
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.utils.constants import OBS_STATE
 from omegaconf import DictConfig, OmegaConf
 
 from omnivla.backbones.base import format_parameter_report, parameter_report
@@ -158,8 +160,33 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
         max_steps=cfg.train.max_steps,
         state_dropout=cfg.train.get("state_dropout", 0.0),
         augment=planar_shift(int(cfg.train.get("planar_shift_px") or 0), source, inputs, pipeline),
+        state_dropout_dims=state_dropout_dims(cfg.train.get("state_dropout_dims", "all"), source, inputs),
     )
     return module, datamodule
+
+
+def state_dropout_dims(choice, source, inputs: dict) -> tuple[int, ...] | None:
+    """``train.state_dropout_dims``: ``all`` (None), ``planar`` (the state's x/y on the table, where the data
+    has a planar frame; all of it otherwise, as logged) or a list of state indices."""
+    size = inputs[OBS_STATE].shape[0]
+    if choice is None or choice == "all":
+        return None
+    if choice == "planar":
+        if source.planar_frame is None:
+            log.warning(
+                "train.state_dropout_dims=planar: %s has no planar frame (x/y on a table); the dropout hides "
+                "the whole state",
+                source.repo_id,
+            )
+            return None
+        return tuple(source.planar_frame.xy_dims)
+    indices = choice if isinstance(choice, Sequence) and not isinstance(choice, str) else [None]
+    if not all(isinstance(i, int) and 0 <= i < size for i in indices):
+        raise ValueError(
+            f"train.state_dropout_dims must be all, planar or a list of state indices in [0, {size}), "
+            f"got {choice!r}"
+        )
+    return tuple(choice)
 
 
 def planar_shift(max_px: int, source, inputs: dict, pipeline: SensorPipeline) -> PlanarShift | None:
