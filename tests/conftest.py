@@ -13,6 +13,9 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     # tests start (OpenMP threads that outnumber the cores spin-wait and make training many times slower)
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)  # in case a pytest plugin imported torch before OMP_NUM_THREADS was set
 
 from pathlib import Path  # noqa: E402
 
@@ -23,11 +26,6 @@ from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, open_dict, read_write  # noqa: E402
 
 import omnivla  # noqa: E402, F401  (registers the resolvers the configs use)
-
-if os.environ.get("PYTEST_XDIST_WORKER"):
-    import torch
-
-    torch.set_num_threads(1)  # in case a plugin imported torch before OMP_NUM_THREADS was set
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

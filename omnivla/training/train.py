@@ -180,8 +180,8 @@ def state_dropout_dims(choice, source, inputs: dict) -> tuple[int, ...] | None:
             )
             return None
         return tuple(source.planar_frame.xy_dims)
-    indices = choice if isinstance(choice, Sequence) and not isinstance(choice, str) else [None]
-    if not all(isinstance(i, int) and 0 <= i < size for i in indices):
+    is_list = isinstance(choice, Sequence) and not isinstance(choice, str)
+    if not is_list or not all(isinstance(i, int) and 0 <= i < size for i in choice):
         raise ValueError(
             f"train.state_dropout_dims must be all, planar or a list of state indices in [0, {size}), "
             f"got {choice!r}"
