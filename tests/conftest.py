@@ -28,6 +28,21 @@ from omegaconf import DictConfig, open_dict, read_write  # noqa: E402
 import omnivla  # noqa: E402, F401  (registers the resolvers the configs use)
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the files that take longest (about 230 s down to 30 s in a CI run), run first in this order: the two
+#: xdist workers take whole files (``--dist loadfile --no-loadscope-reorder``) in collection order, so the
+#: short files fill in at the end instead of one long file running alone
+LONG_FILES_FIRST = (
+    "tests/test_learning.py",
+    "tests/test_docs.py",
+    "tests/test_cli.py",
+    "tests/test_train.py",
+    "tests/sim/test_gym_env.py",
+    "tests/test_faults.py",
+    "tests/test_cluster.py",
+    "tests/data/test_lerobot_view.py",
+    "tests/test_bench_learning.py",
+    "tests/test_backbones.py",
+)
 CONF = ROOT / "conf"
 # Small enough for seconds, big enough for a train/val split by episode.
 TINY_DATA = ["data.episodes_per_task=2", "data.episode_length=12"]
@@ -59,3 +74,18 @@ def data_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def tiny_overrides(data_dir) -> list[str]:
     return ["preset=smoke", f"data.dir={data_dir}", *TINY_DATA, "train.batch_size=2", "logger=csv"]
+
+
+def pytest_collection_modifyitems(session, config, items) -> None:
+    """Longest files first (``LONG_FILES_FIRST``), the rest in their usual order: the suite's wall time is
+    then about half its total instead of ending on one long file."""
+    missing = [name for name in LONG_FILES_FIRST if not (ROOT / name).is_file()]
+    if missing:
+        raise pytest.UsageError(f"tests/conftest.py LONG_FILES_FIRST: no such files {missing}")
+    rank = {name: i for i, name in enumerate(LONG_FILES_FIRST)}
+
+    def place(item) -> int:
+        path = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
+        return rank.get(path, len(rank))
+
+    items.sort(key=place)  # stable: each file keeps its own order

@@ -11,7 +11,7 @@ import torch
 from omnivla.data.streams import MissingStreamError
 from omnivla.registry import SENSORS, UnknownPluginError
 from omnivla.training.train import build, train
-from tests.conftest import compose_config
+from tests.conftest import TINY_DATA, compose_config
 
 SENSOR_OPTIONS = {
     "thermal": ["thermal"],
@@ -259,20 +259,38 @@ def test_state_dropout_can_hide_only_where_the_arm_is_and_keep_its_height_and_ja
     torch.testing.assert_close(out[~hidden], state[~hidden], rtol=0, atol=0)
 
 
-def test_state_dropout_dims_planar_needs_a_planar_frame_and_a_bad_choice_is_named(caplog):
+def test_state_dropout_dims_position_is_what_the_source_declares_and_a_bad_choice_is_named(caplog):
     from types import SimpleNamespace
 
-    from omnivla.data.augment import PlanarFrame
     from omnivla.training.train import state_dropout_dims
 
     inputs = {"observation.state": SimpleNamespace(shape=(4,))}
-    table = SimpleNamespace(planar_frame=PlanarFrame((0.01, -0.01), (0, 1)), repo_id="tabletop")
-    joints = SimpleNamespace(planar_frame=None, repo_id="mujoco")
-    assert state_dropout_dims("planar", table, inputs) == (0, 1)
+    table = SimpleNamespace(position_dims=(0, 1), repo_id="tabletop")
+    recorded = SimpleNamespace(position_dims=None, repo_id="user/recorded")
+    assert state_dropout_dims("position", table, inputs) == (0, 1)
     assert state_dropout_dims("all", table, inputs) is None and state_dropout_dims([3], table, inputs) == (3,)
     with caplog.at_level("WARNING"):
-        assert state_dropout_dims("planar", joints, inputs) is None  # joint space: the whole state
-    assert "no planar frame" in caplog.text
-    for bad in ("xy", [4], [-1], 5, [0.5]):
+        assert state_dropout_dims("position", recorded, inputs) is None  # nothing declared: the whole state
+    assert "user/recorded" in caplog.text and "train.state_dropout_dims=[i, ...]" in caplog.text
+    for bad in ("xy", "planar", [4], [-1], 5, [0.5]):
         with pytest.raises(ValueError, match="train.state_dropout_dims"):
             state_dropout_dims(bad, table, inputs)
+
+
+def test_the_tabletop_declares_its_x_y_and_an_so101_state_its_five_arm_joints(data_dir):
+    """``position`` hides where the arm is and keeps the jaw: the tabletop's x/y (its state is x, y, z,
+    opening, as its dataset names it), and on lerobot's own SO-101 follower all joints but the gripper."""
+    from lerobot.robots.so_follower import SO101Follower, SO101FollowerConfig
+
+    from omnivla.data.sources import arm_joint_dims, recorded_state_names, resolve_source
+
+    cfg = compose_config([f"data.dir={data_dir}", *TINY_DATA, "sensor=thermal"])
+    table = resolve_source(cfg.data, cfg.sensor)
+    names = recorded_state_names(table.root)
+    assert [names[i] for i in table.position_dims] == ["x", "y"]
+    robot = SO101Follower(SO101FollowerConfig(port="/dev/null"))  # not connected: its features only
+    joints = [k for k, v in robot.observation_features.items() if v is float]
+    assert [joints[i] for i in arm_joint_dims(joints)] == [j for j in joints if not j.startswith("gripper")]
+    assert len(arm_joint_dims(joints)) == 5
+    assert arm_joint_dims(["x", "y", "z"]) is None and arm_joint_dims(["gripper.pos"]) is None
+    assert recorded_state_names(None) == [] and recorded_state_names(data_dir / "absent") == []

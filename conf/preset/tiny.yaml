@@ -11,12 +11,12 @@ train:
   # the state's and action's x/y by as much on the table, so 100 placements become as many as there are
   # batches; off where the data has no planar frame (MuJoCo's joint space, a recorded dataset), with a warning
   planar_shift_px: 10
-  # hide where the arm is (the state's x/y) from half the training samples, so the images must say where to
-  # go; the height and the jaw stay visible (grasped or not). Hiding the whole state left the policy unsure
-  # whether it held the can: it let go at the next re-plan (training seeds 1 and 3: 82% and 62% of 50 trials;
-  # x/y only: 98% and 96%)
+  # hide where the arm is (the tabletop state's x/y; MuJoCo's and a recorded SO-101's arm joints) from half the
+  # training samples, so the images must say where to go; the jaw stays visible (grasped or not), and on the
+  # tabletop the height. Hiding the whole state left the policy unsure whether it held the can: it let go at
+  # the next re-plan (training seeds 1 and 3: 82% and 62% of 50 trials; x/y only: 98% and 96%)
   state_dropout: 0.5
-  state_dropout_dims: planar   # all | planar (x/y where the data has a planar frame; all otherwise) | [i, ...]
+  state_dropout_dims: position   # all | position (what the data source declares; all otherwise) | [i, ...]
   max_steps: 1500
   batch_size: 32
   num_workers: 0

@@ -29,6 +29,10 @@ class DatasetSource:
     #: a top camera over a planar table with actions in its x/y (the tabletop): the frame that planar shift
     #: augmentation needs (:mod:`omnivla.data.augment`); None where that does not hold
     planar_frame: PlanarFrame | None = None
+    #: the state indices that say where the arm is, not whether it grips: what
+    #: ``train.state_dropout_dims=position`` hides (the tabletop's x/y; MuJoCo's and a local SO-101
+    #: recording's arm joints); None where the source does not know them
+    position_dims: tuple[int, ...] | None = None
 
 
 def sensor_rigs(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> tuple[tuple[str, ...], dict]:
@@ -72,7 +76,10 @@ def synthetic_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> Dat
         sensor_params=rigs,
     )
     repo_id, root = ensure_synthetic_dataset(spec, user_path(data_cfg.dir, "data.dir"))
-    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs, planar_frame=tabletop_frame(spec.image_size))
+    frame = tabletop_frame(spec.image_size)
+    return DatasetSource(
+        repo_id=repo_id, root=root, rigs=rigs, planar_frame=frame, position_dims=tuple(frame.xy_dims)
+    )
 
 
 def tabletop_frame(image_size: tuple[int, int]) -> PlanarFrame:
@@ -93,12 +100,35 @@ def mujoco_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> Datase
     """The MuJoCo SO-101 experts' demonstrations, recorded on first use with the configured rigs."""
     from dataclasses import replace
 
+    from omnivla.sim.mujoco.so101 import FEATURE_NAMES
     from omnivla.sim.record import ensure_mujoco_dataset, spec_from_config
 
     sensors, rigs = sensor_rigs(data_cfg, sensor_cfg)
     spec = replace(spec_from_config(data_cfg), sensors=sensors, sensor_params=rigs)
     repo_id, root = ensure_mujoco_dataset(spec, user_path(data_cfg.dir, "data.dir"))
-    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs)
+    return DatasetSource(repo_id=repo_id, root=root, rigs=rigs, position_dims=arm_joint_dims(FEATURE_NAMES))
+
+
+def arm_joint_dims(state_names: list[str]) -> tuple[int, ...] | None:
+    """The state indices of an arm's joints, all but the gripper's (lerobot's SO-100/SO-101 state:
+    ``shoulder_pan.pos`` ... ``wrist_roll.pos``, ``gripper.pos``): where the arm is, not whether it grips.
+    None where no dimension names a gripper."""
+    is_gripper = ["gripper" in str(name).lower() for name in state_names]
+    if not any(is_gripper) or all(is_gripper):
+        return None
+    return tuple(i for i, gripper in enumerate(is_gripper) if not gripper)
+
+
+def recorded_state_names(root: Path | None) -> list[str]:
+    """``observation.state``'s names in a local LeRobotDataset's ``meta/info.json`` ([] when not known)."""
+    import json
+
+    info = root / "meta" / "info.json" if root is not None else None
+    if info is None or not info.is_file():
+        return []
+    state = json.loads(info.read_text()).get("features", {}).get("observation.state", {})
+    names = state.get("names") or []
+    return list(names.get("motors", [])) if isinstance(names, dict) else list(names)
 
 
 @DATA_SOURCES.register("lerobot")
@@ -107,4 +137,9 @@ def lerobot_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> Datas
     if not data_cfg.get("repo_id"):
         raise ValueError("data=lerobot needs data.repo_id (and data.root for a local copy)")
     root = Path(user_path(data_cfg.root, "data.root")) if data_cfg.get("root") else None
-    return DatasetSource(repo_id=data_cfg.repo_id, root=root, revision=data_cfg.get("revision"))
+    return DatasetSource(
+        repo_id=data_cfg.repo_id,
+        root=root,
+        revision=data_cfg.get("revision"),
+        position_dims=arm_joint_dims(recorded_state_names(root)),
+    )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import traceback
 from pathlib import Path
 from typing import Any
@@ -22,11 +23,10 @@ EVALUATE_YAML = CONF / "evaluate.yaml"
 
 
 def _finish_wandb(exit_code: int) -> None:
-    try:
-        import wandb
-    except ImportError:
-        return
-    if wandb.run is not None:
+    """Close the run's wandb run, if it has one; a run that never imported wandb (logger=csv) has none, and
+    importing it only to ask would cost every such process more than a second."""
+    wandb = sys.modules.get("wandb")
+    if wandb is not None and wandb.run is not None:
         wandb.finish(exit_code=exit_code)
 
 

@@ -166,24 +166,25 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
 
 
 def state_dropout_dims(choice, source, inputs: dict) -> tuple[int, ...] | None:
-    """``train.state_dropout_dims``: ``all`` (None), ``planar`` (the state's x/y on the table, where the data
-    has a planar frame; all of it otherwise, as logged) or a list of state indices."""
+    """``train.state_dropout_dims``: ``all`` (None), ``position`` (the state indices the source declares say
+    where the arm is: the tabletop's x/y, MuJoCo's arm joints; all of it elsewhere, as logged) or a list of
+    state indices."""
     size = inputs[OBS_STATE].shape[0]
     if choice is None or choice == "all":
         return None
-    if choice == "planar":
-        if source.planar_frame is None:
+    if choice == "position":
+        if source.position_dims is None:
             log.warning(
-                "train.state_dropout_dims=planar: %s has no planar frame (x/y on a table); the dropout hides "
-                "the whole state",
+                "train.state_dropout_dims=position: %s does not declare which state dimensions say where the "
+                "arm is; the dropout hides the whole state (set train.state_dropout_dims=[i, ...] to choose)",
                 source.repo_id,
             )
             return None
-        return tuple(source.planar_frame.xy_dims)
+        return tuple(source.position_dims)
     is_list = isinstance(choice, Sequence) and not isinstance(choice, str)
     if not is_list or not all(isinstance(i, int) and 0 <= i < size for i in choice):
         raise ValueError(
-            f"train.state_dropout_dims must be all, planar or a list of state indices in [0, {size}), "
+            f"train.state_dropout_dims must be all, position or a list of state indices in [0, {size}), "
             f"got {choice!r}"
         )
     return tuple(choice)

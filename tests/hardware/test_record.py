@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
 
+from omnivla.data.sources import lerobot_source
 from omnivla.hardware.build import make_arm, make_teleop, sensor_rigs
 from omnivla.hardware.commands import dataset_spec, record_command
 from omnivla.hardware.recording import Recorder, new_events
@@ -55,6 +57,9 @@ def test_the_recorded_dataset_is_what_the_simulators_own_recorder_writes(tmp_pat
     ds = load(root)
     assert ds.num_episodes == 2 and ds.num_frames == 2 * FRAMES
     assert ds.meta.features["observation.state"]["names"][0] == "shoulder_pan.pos"
+    # trained with data=lerobot, state dropout on `position` hides the arm joints and keeps the gripper
+    source = lerobot_source(OmegaConf.create({"repo_id": "omnivla/recorded", "root": str(root)}), None)
+    assert source.position_dims == (0, 1, 2, 3, 4)
     thermal = build_rig("thermal", {"plugin": "thermal"})
     sim = MujocoSim({"thermal": thermal}, (32, 32), 12, 10)
     for episode, seed in enumerate((0, 1)):  # each reset draws the next placement

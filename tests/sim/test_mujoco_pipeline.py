@@ -67,6 +67,19 @@ def mujoco_checkpoint(data_dir, tmp_path_factory):
     return export_policy(module, out / "policy")
 
 
+def test_the_mujoco_source_declares_its_recorded_arm_joints_as_where_the_arm_is(data_dir, mujoco_checkpoint):
+    """``train.state_dropout_dims=position`` on MuJoCo data hides the five arm joints, read against the names
+    the recorded dataset gives its state, and keeps the gripper."""
+    from omnivla.data.sources import recorded_state_names, resolve_source
+
+    cfg = compose_config([f"data.dir={data_dir}", *MUJOCO_DATA])
+    source = resolve_source(cfg.data, cfg.sensor)  # the fixture's recording, reused
+    names = recorded_state_names(source.root)
+    assert names == [f"{joint}.pos" for joint in so101.JOINT_NAMES]
+    hidden = [names[i] for i in source.position_dims]
+    assert hidden == [n for n in names if n != "gripper.pos"] and len(hidden) == 5
+
+
 def eval_cfg(checkpoint, **kw):
     return tabletop_eval_cfg(
         checkpoint, **({"trials": 1, "max_steps": 10, "sim": "mujoco", "shift": None} | kw)
