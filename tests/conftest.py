@@ -28,6 +28,9 @@ from omegaconf import DictConfig, open_dict, read_write  # noqa: E402
 import omnivla  # noqa: E402, F401  (registers the resolvers the configs use)
 
 ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+# Small enough for seconds, big enough for a train/val split by episode.
+TINY_DATA = ["data.episodes_per_task=2", "data.episode_length=12"]
 #: the files that take longest (about 230 s down to 30 s in a CI run), run first in this order: the two
 #: xdist workers take whole files (``--dist loadfile --no-loadscope-reorder``) in collection order, so the
 #: short files fill in at the end instead of one long file running alone
@@ -43,9 +46,6 @@ LONG_FILES_FIRST = (
     "tests/test_bench_learning.py",
     "tests/test_backbones.py",
 )
-CONF = ROOT / "conf"
-# Small enough for seconds, big enough for a train/val split by episode.
-TINY_DATA = ["data.episodes_per_task=2", "data.episode_length=12"]
 
 
 def compose_config(overrides: list[str], out_dir: Path | None = None) -> DictConfig:
@@ -85,7 +85,6 @@ def pytest_collection_modifyitems(session, config, items) -> None:
     rank = {name: i for i, name in enumerate(LONG_FILES_FIRST)}
 
     def place(item) -> int:
-        path = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
-        return rank.get(path, len(rank))
+        return rank.get(item.path.resolve().relative_to(ROOT).as_posix(), len(rank))
 
     items.sort(key=place)  # stable: each file keeps its own order
