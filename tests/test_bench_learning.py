@@ -9,12 +9,13 @@ import sys
 from pathlib import Path
 
 from tests.conftest import ROOT, TINY_DATA
+from tests.helpers import warm
 
 
 def run_bench(args: list[str], cwd: Path) -> tuple[subprocess.CompletedProcess, dict]:
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
     command = [sys.executable, str(ROOT / "bench" / "learning.py"), *args]
-    done = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    done = warm.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done, json.loads(done.stdout.strip().splitlines()[-1])
 

@@ -12,11 +12,16 @@ import cv2
 import pytest
 
 from tests.conftest import ROOT, compose_config
+from tests.helpers import warm
 
 
-def run_train(args: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+def run_train(
+    args: list[str], cwd: Path, timeout: int = 600, cold: bool = False
+) -> subprocess.CompletedProcess:
+    """``python train.py <args>``; ``cold``: a whole new interpreter, every import done anew (else forked
+    from the warm one, tests/helpers/warm.py)."""
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
-    return subprocess.run(
+    return (subprocess.run if cold else warm.run)(
         [sys.executable, str(ROOT / "train.py"), *args],
         cwd=cwd,
         env=env,
@@ -31,6 +36,7 @@ def test_train_py_runs_and_logs_to_wandb_offline_and_csv(tiny_overrides, tmp_pat
     out = run_train(
         [*overrides, "train.max_steps=3", "train.log_every_n_steps=1", f"hydra.run.dir={tmp_path}/run"],
         cwd=tmp_path,
+        cold=True,  # train.py as a user starts it, in an interpreter that has imported nothing yet
     )
     assert out.returncode == 0, out.stderr[-4000:]
     run = tmp_path / "run"
@@ -97,7 +103,7 @@ def test_ddp_ranks_train_on_different_data_and_end_with_identical_weights(tiny_o
 
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONPATH": str(ROOT)}
     args = [*tiny_overrides, "train.max_steps=3", "train.batch_size=2"]
-    out = subprocess.run(
+    out = warm.run(
         [sys.executable, "-m", "tests.helpers.ddp_probe", str(tmp_path), *args],
         cwd=ROOT,
         env=env,

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 
 import pytest
@@ -13,6 +12,7 @@ import yaml
 
 from omnivla.training.entry import optimized
 from tests.conftest import ROOT, compose_config
+from tests.helpers import warm
 from tests.test_cli import run_train
 
 EVAL = ["eval={task: auto, trials: 1, max_steps: 5, videos: 0}"]
@@ -44,7 +44,7 @@ def test_submitit_local_runs_each_job_as_its_own_process_and_the_report_reads_th
         assert len(list((job / "wandb").glob("offline-run-*"))) == 1
     processes = [p for p in (sweep / ".submitit").iterdir() if list(p.glob("*_result.pkl"))]
     assert len(processes) == 2  # submitit's local executor: one process (its pid names the folder) per job
-    report = subprocess.run(
+    report = warm.run(
         [sys.executable, "-m", "omnivla.eval.report", str(sweep)],
         cwd=tmp_path,
         capture_output=True,

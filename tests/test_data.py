@@ -9,6 +9,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from omnivla.data.frames import ChunkedFrames
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
+from tests.helpers import warm
 
 CHUNK = 6
 
@@ -85,7 +86,7 @@ def test_concurrent_first_use_generates_once(tmp_path):
         " episode_length=4), sys.argv[1])[1])"
     )
     procs = [
-        subprocess.Popen(
+        warm.popen(
             [sys.executable, "-c", script, str(tmp_path), str(ROOT)], stdout=subprocess.PIPE, text=True
         )
         for _ in range(2)

@@ -37,6 +37,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
 from tests.conftest import ROOT, compose_config
+from tests.helpers import warm
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 SHELL_FENCES = {"bash", "sh", "shell"}
@@ -371,7 +372,7 @@ class Outcome:
 
 def run_now(cmd: DocCommand) -> Outcome:
     argv = [*argv_of(concrete(cmd.text)), "--cfg", "job"]
-    p = subprocess.run(argv, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S)
+    p = warm.run(argv, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=TIMEOUT_S)
     return Outcome(cmd.text, argv, p.returncode, p.stdout, p.stderr)
 
 
@@ -448,7 +449,7 @@ class Runner:
         self._tickets = itertools.count()
         self._lock = threading.RLock()
         self._jobs: dict[str, tuple[Job, Future[Outcome]]] = {}
-        self._procs: set[subprocess.Popen] = set()
+        self._procs: set[warm.Popen | subprocess.Popen] = set()
         self._train_slots: dict[str, str] = {}
         self._evals = itertools.count()
         self._closed = False
@@ -481,7 +482,7 @@ class Runner:
             if self._closed:
                 return Outcome(text, argv, -1, "", "cancelled")
             start = time.monotonic()
-            proc = subprocess.Popen(argv, cwd=self.ws, env=ENV, stdout=-1, stderr=-1, text=True)
+            proc = warm.popen(argv, cwd=self.ws, env=ENV, stdout=-1, stderr=-1, text=True)
             self._procs.add(proc)
             try:
                 out, err = proc.communicate(timeout=TIMEOUT_S)
@@ -542,7 +543,9 @@ class Runner:
         n_jobs = len(list(itertools.product(*values)))
 
         def check(outcome: Outcome) -> None:
-            runs = sorted(p for p in (self.ws / SWEEP_DIR).iterdir() if p.is_dir())
+            # the jobs' folders (<num>_<run name>); the report commands, which read this sweep once it has
+            # finished, may have added report/ by the time this check runs
+            runs = sorted(p for p in (self.ws / SWEEP_DIR).iterdir() if p.is_dir() and p.name[0].isdigit())
             assert len(runs) == n_jobs, [p.name for p in runs]
             for run in runs:
                 assert not (run / "FAILED.txt").exists(), (run / "FAILED.txt").read_text()[-3000:]

@@ -6,7 +6,6 @@ import itertools
 import json
 import os
 import re
-import subprocess
 import sys
 
 import pytest
@@ -19,6 +18,7 @@ from omnivla.training.callbacks import export_policy
 from omnivla.training.entry import eval_config, run
 from omnivla.training.train import build
 from tests.conftest import ROOT, compose_config
+from tests.helpers import warm
 
 SHIFT_TASK = {"drink": "thermal", "foam": "mmwave", "towel": "acoustic"}
 # experiment -> (its sweep, number of jobs)
@@ -190,7 +190,7 @@ def test_a_protocol_sweep_trains_evaluates_and_reports(tiny_overrides, tmp_path)
         "eval.videos=0",
         f"hydra.sweep.dir={tmp_path}/sweep",
     ]
-    train = subprocess.run(
+    train = warm.run(
         [sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path, env=env, capture_output=True, text=True
     )
     assert train.returncode == 0, train.stderr[-4000:]
@@ -199,7 +199,7 @@ def test_a_protocol_sweep_trains_evaluates_and_reports(tiny_overrides, tmp_path)
     summaries = [json.loads((p / "eval" / "summary.json").read_text()) for p in jobs_]
     assert all(list(s) == ["acoustic"] and s["acoustic"]["trials"] == 2 for s in summaries)
 
-    report = subprocess.run(
+    report = warm.run(
         [sys.executable, "-m", "omnivla.eval.report", str(tmp_path / "sweep")],
         cwd=tmp_path,
         env=env,

@@ -18,13 +18,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import ROOT
+from tests.helpers import warm
 
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "offline", "PYTHONPATH": str(ROOT)}
 
 
 def kill_when(args: list[str], ready: Callable[[], bool], cwd: Path, timeout: float = 300) -> None:
     """Start ``args``, SIGKILL its process group as soon as ``ready()`` holds (fail if it never does)."""
-    proc = subprocess.Popen(
+    proc = warm.popen(
         args, cwd=cwd, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
     )
     deadline = time.monotonic() + timeout
@@ -45,7 +46,7 @@ def kill_when(args: list[str], ready: Callable[[], bool], cwd: Path, timeout: fl
 
 
 def run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    out = subprocess.run(args, cwd=cwd, env=ENV, capture_output=True, text=True, timeout=600)
+    out = warm.run(args, cwd=cwd, env=ENV, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-4000:]
     return out
 

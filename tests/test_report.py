@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from omegaconf import OmegaConf
 
 from omnivla.eval.report import NoRunsError, find_runs, write_report
 from tests.conftest import ROOT
+from tests.helpers import warm
 
 # The paper's Table I: (success rate, task score) per task.
 TABLE_I = {
@@ -222,7 +222,7 @@ def test_a_folder_without_runs_is_a_clear_error(tmp_path):
         find_runs(tmp_path / "empty")
     with pytest.raises(NoRunsError, match="not a folder"):
         find_runs(tmp_path / "missing")
-    out = subprocess.run(
+    out = warm.run(
         [sys.executable, "-m", "omnivla.eval.report", str(tmp_path / "empty")],
         cwd=ROOT,
         capture_output=True,
@@ -232,7 +232,7 @@ def test_a_folder_without_runs_is_a_clear_error(tmp_path):
 
 
 def test_cli_writes_the_report_where_asked(table1_runs, tmp_path):
-    out = subprocess.run(
+    out = warm.run(
         [sys.executable, "-m", "omnivla.eval.report", str(table1_runs), "-o", str(tmp_path / "rep")],
         cwd=ROOT,
         capture_output=True,
@@ -248,7 +248,7 @@ def test_cli_writes_the_report_where_asked(table1_runs, tmp_path):
 
 
 def test_the_report_logs_its_plots_to_a_wandb_run(table1_runs, tmp_path):
-    out = subprocess.run(
+    out = warm.run(
         [
             sys.executable,
             "-m",

@@ -17,6 +17,7 @@ from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.perception.pipeline import SensorPipeline
 from omnivla.view import log_episode, main
 from tests.conftest import ROOT, TINY_DATA
+from tests.helpers import warm
 
 RGB = "observation.images.top"
 
@@ -85,7 +86,7 @@ def test_the_command_writes_a_recording_rerun_reads(data_dir, tmp_path):
         "--save",
         str(path),
     ]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
+    done = warm.run(command, capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-3000:]
     printed = subprocess.run(
         [os.path.join(os.path.dirname(sys.executable), "rerun"), "rrd", "print", str(path)],

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
 import sys
 
 import numpy as np
@@ -20,6 +19,7 @@ from omnivla.data.lerobot_view import write_view
 from omnivla.data.synthetic import SyntheticSpec, ensure_synthetic_dataset
 from omnivla.perception.pipeline import SensorPipeline
 from omnivla.perception.samples import precomputed_key
+from tests.helpers import warm
 
 RGB = "observation.images.top"
 
@@ -88,7 +88,7 @@ def _lerobot_train(view_root, repo_id, out_dir) -> tuple[dict, list[float]]:
         "--wandb.enable=false",
         f"--output_dir={out_dir}",
     ]
-    done = subprocess.run(
+    done = warm.run(
         command, capture_output=True, text=True, timeout=600, env=os.environ | {"HF_HUB_OFFLINE": "1"}
     )
     log = done.stdout + done.stderr

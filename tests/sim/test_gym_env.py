@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from gymnasium.utils.env_checker import check_env
 import omnivla.sim.gym_env  # noqa: F401  (registers the tasks)
 from omnivla.eval.rollout import ExpertActor, run_trial
 from omnivla.sim.tabletop import TASKS
+from tests.helpers import warm
 
 BIN = Path(sys.executable).parent
 OFFLINE = os.environ | {"HF_HUB_OFFLINE": "1"}
@@ -78,7 +78,7 @@ def test_unknown_task_or_sim_is_named():
 
 
 def _run(command: list[str], cwd: Path) -> str:
-    done = subprocess.run(command, capture_output=True, text=True, timeout=900, env=OFFLINE, cwd=cwd)
+    done = warm.run(command, capture_output=True, text=True, timeout=900, env=OFFLINE, cwd=cwd)
     log = done.stdout + done.stderr
     assert done.returncode == 0, f"{' '.join(command)}\n{log[-4000:]}"
     return log
