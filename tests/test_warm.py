@@ -19,7 +19,7 @@ PROBE = """
 import json, os, sys
 print(json.dumps({
     "argv": sys.argv, "cwd": os.getcwd(), "probe": os.environ.get("WARM_PROBE"), "name": __name__,
-    "path0": sys.path[0], "preloaded": "torch" in sys.modules and "lightning" in sys.modules,
+    "path": sys.path, "preloaded": "torch" in sys.modules and "lightning" in sys.modules,
     "omnivla": any(m == "omnivla" or m.startswith("omnivla.") for m in sys.modules),
 }))
 print("to stderr", file=sys.stderr)
@@ -36,13 +36,13 @@ def both(args: list[str], **kwargs) -> tuple[subprocess.CompletedProcess, subpro
 def test_a_forked_script_sees_what_a_new_interpreter_sees(tmp_path):
     script = tmp_path / "probe.py"
     script.write_text(PROBE)
-    env = {**os.environ, "WARM_PROBE": "yes"}
+    env = {**os.environ, "WARM_PROBE": "yes", "PYTHONPATH": str(tmp_path / "lib")}
     cold, forked = both([sys.executable, str(script), "3", "x y"], cwd=tmp_path, env=env)
     assert forked.returncode == cold.returncode == 3
     seen, expected = json.loads(forked.stdout), json.loads(cold.stdout)
     assert seen["preloaded"] and not expected["preloaded"]  # torch and lightning imported before it began
     assert not seen["omnivla"]  # omnivla is imported by the command itself, as in a new interpreter
-    for key in ("argv", "cwd", "probe", "name", "path0"):
+    for key in ("argv", "cwd", "probe", "name", "path"):
         assert seen[key] == expected[key], key
     assert seen["probe"] == "yes" and seen["argv"][1:] == ["3", "x y"] and seen["name"] == "__main__"
     assert forked.stderr == cold.stderr == "to stderr\n"
@@ -52,10 +52,14 @@ def test_a_module_and_a_code_string_run_as_with_python(tmp_path):
     (tmp_path / "probe_module.py").write_text(PROBE)
     cold, forked = both([sys.executable, "-m", "probe_module", "0"], cwd=tmp_path)
     assert forked.returncode == cold.returncode == 0
-    assert json.loads(forked.stdout)["argv"] == json.loads(cold.stdout)["argv"]  # the module's full path
+    seen, expected = json.loads(forked.stdout), json.loads(cold.stdout)
+    assert (
+        seen["argv"] == expected["argv"] and seen["path"] == expected["path"]
+    )  # the module's full path, cwd
     cold, forked = both([sys.executable, "-c", PROBE, "5"], cwd=tmp_path)
     assert forked.returncode == cold.returncode == 5
-    assert json.loads(forked.stdout)["argv"] == ["-c", "5"]
+    seen, expected = json.loads(forked.stdout), json.loads(cold.stdout)
+    assert seen["argv"] == ["-c", "5"] and seen["path"] == expected["path"]
 
 
 def test_an_uncaught_error_exits_1_with_its_traceback(tmp_path):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import json
 import multiprocessing
 import os
 import runpy
@@ -49,17 +50,23 @@ BIN = Path(sys.executable).parent
 PIPE, DEVNULL, STDOUT = subprocess.PIPE, subprocess.DEVNULL, subprocess.STDOUT
 
 _context: multiprocessing.context.BaseContext | None = None
+_site_path: list[str] = []
 _context_lock = threading.Lock()
 
 
-def _forkserver() -> multiprocessing.context.BaseContext:
+def _forkserver() -> tuple[multiprocessing.context.BaseContext, list[str]]:
+    """The forkserver, and a new interpreter's sys.path without its first entry (the standard library and
+    site-packages, as this environment's .pth files make them): a command gets that, not the test's path."""
     global _context
     with _context_lock:
         if _context is None:
+            probe = [sys.executable, "-c", "import json, sys; print(json.dumps(sys.path[1:]))"]
+            env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+            _site_path[:] = json.loads(subprocess.run(probe, capture_output=True, text=True, env=env).stdout)
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload(PRELOAD)
             _context = context
-        return _context
+        return _context, list(_site_path)
 
 
 def script_of(args: list[str]) -> list[str] | None:
@@ -97,7 +104,14 @@ def _open_output(spec: Any, path: Path) -> int | None:
 
 
 def _child(
-    script: list[str], cwd: str, env: dict[str, str], out: Any, err: Any, folder: str, new_session: bool
+    script: list[str],
+    cwd: str,
+    env: dict[str, str],
+    site_path: list[str],
+    out: Any,
+    err: Any,
+    folder: str,
+    new_session: bool,
 ):
     """In the forked process: become ``python <script>`` in ``cwd`` with ``env``, then exit as it would."""
     if new_session:
@@ -116,8 +130,7 @@ def _child(
     elif err_fd is not None:
         os.dup2(err_fd, 2)
     how, what, *argv = script
-    for entry in reversed([p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]):
-        sys.path.insert(0, entry)
+    sys.path[:] = [*(p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p), *site_path]
     import torch
 
     threads = env.get("OMP_NUM_THREADS")
@@ -189,8 +202,9 @@ class Popen:
         self._text = text
         env = dict(os.environ if env is None else env)
         cwd = os.path.abspath(cwd or os.getcwd())
-        self._process = _forkserver().Process(
-            target=_child, args=(script, cwd, env, stdout, stderr, self._folder, start_new_session)
+        context, site_path = _forkserver()
+        self._process = context.Process(
+            target=_child, args=(script, cwd, env, site_path, stdout, stderr, self._folder, start_new_session)
         )
         self._process.start()
         self.pid = self._process.pid
