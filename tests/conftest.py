@@ -31,19 +31,19 @@ ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
 # Small enough for seconds, big enough for a train/val split by episode.
 TINY_DATA = ["data.episodes_per_task=2", "data.episode_length=12"]
-#: the files that take longest (about 230 s down to 30 s in a CI run), run first in this order: the two
-#: xdist workers take whole files (``--dist loadfile --no-loadscope-reorder``) in collection order, so the
+#: the files that take longest (about 250 s, then 60 s down to 20 s in a CI run), run first in this order: the
+#: two xdist workers take whole files (``--dist loadfile --no-loadscope-reorder``) in collection order, so the
 #: short files fill in at the end instead of one long file running alone
 LONG_FILES_FIRST = (
     "tests/test_learning.py",
     "tests/test_docs.py",
     "tests/test_cli.py",
-    "tests/test_train.py",
-    "tests/sim/test_gym_env.py",
-    "tests/test_faults.py",
     "tests/test_cluster.py",
-    "tests/data/test_lerobot_view.py",
     "tests/test_bench_learning.py",
+    "tests/hardware/test_record.py",
+    "tests/test_train.py",
+    "tests/test_faults.py",
+    "tests/sim/test_gym_env.py",
     "tests/test_backbones.py",
 )
 
