@@ -9,11 +9,14 @@ os.environ.setdefault("WANDB_SILENT", "true")
 import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from omnivla.training.entry import run  # noqa: E402
+import omnivla  # noqa: E402, F401  (registers the resolvers the configs use)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float | None:
+    # imported here, not above: `--help`, `--cfg job` and a bad override answer without importing torch
+    from omnivla.training.entry import run
+
     return run(cfg)
 
 

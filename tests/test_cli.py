@@ -162,3 +162,31 @@ def test_paper_preset_without_hub_fails_fast_and_says_what_to_do(tiny_overrides,
     assert "lerobot/smolvla_base" in out.stderr and "--local-dir" in out.stderr
     assert elapsed < 60  # interpreter + imports; the hub check itself is immediate offline
     assert "PretrainedUnavailableError" in (tmp_path / "paper" / "FAILED.txt").read_text()
+
+
+CONFIG_ONLY = """
+import runpy, sys
+sys.argv = [sys.argv[1], *sys.argv[2:]]
+try:
+    runpy.run_path(sys.argv[0], run_name="__main__")
+except SystemExit as exc:
+    assert not exc.code, exc.code
+heavy = sorted(m for m in ("torch", "lightning", "lerobot", "transformers") if m in sys.modules)
+print("imported:", heavy, file=sys.stderr)
+assert not heavy, heavy
+"""
+
+
+@pytest.mark.parametrize("script", ["train.py", "evaluate.py", "record.py", "deploy.py"])
+@pytest.mark.parametrize("flag", ["--cfg=job", "--help"])
+def test_printing_the_config_or_the_help_imports_no_deep_learning_library(script, flag):
+    """`python train.py --cfg job` answers in a fraction of a second: torch and lerobot load in the job."""
+    out = subprocess.run(  # a new interpreter: a warm one has torch imported already
+        [sys.executable, "-c", CONFIG_ONLY, str(ROOT / script), flag],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip(), "nothing printed"
