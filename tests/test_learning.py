@@ -16,7 +16,7 @@ import numpy as np
 from omnivla.training.entry import run
 from tests.conftest import compose_config
 
-TRIALS = 50  # the recipe completes 68-98% over four training seeds: 0.6 sits below the worst of them
+TRIALS = 50  # the recipe completes 68-100% over six training seeds: 0.6 sits below the worst of them
 EVAL_SEED = 1000  # evaluate.py's default: training placements use seeds below 1000
 
 
