@@ -228,8 +228,14 @@ class Popen:
         return self.returncode
 
     def communicate(self, timeout: float | None = None) -> tuple[Any, Any]:
+        """The whole output once the command has ended; the streams are closed then, as subprocess does."""
         self.wait(timeout)
-        return tuple(stream.read() if stream is not None else None for stream in (self.stdout, self.stderr))
+        outputs = []
+        for stream in (self.stdout, self.stderr):
+            outputs.append(None if stream is None else stream.read())
+            if stream is not None:
+                stream.close()
+        return outputs[0], outputs[1]
 
     def send_signal(self, sig: int) -> None:
         if self.poll() is None:
