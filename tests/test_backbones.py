@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from omnivla.backbones.base import PretrainedUnavailableError
-from omnivla.backbones.testing import batch, make_tiny
+from omnivla.backbones.testing import batch, features, make_tiny
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
 
@@ -70,6 +70,31 @@ def test_each_sensor_image_goes_through_its_own_projector(backbone, assets):
     assert list(policy.model.image_keys) == [*SENSORS, CAMERA]  # token order: sensors, then cameras
     assert not torch.allclose(after[:, :n], before[:, :n])
     torch.testing.assert_close(after[:, n:], before[:, n:], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+def test_the_cpu_scale_tiny_encoders_read_a_64x64_frame_as_16_tokens(backbone, tmp_path):
+    """``preset=tiny``'s encoders (README, "Learning at CPU scale"): SmolVLA's 8-pixel patches and 2x pixel
+    shuffle give 8 x 8 / 4 = 16 tokens; Pi0's SigLIP has no shuffle and gets 16 from the frame resized to its
+    32 x 32 resolution (4 x 4 patches of 8 pixels). 64 x 64 through 8-pixel patches would be 64 for Pi0."""
+    from omnivla.backbones.testing import stats
+    from tests.conftest import compose_config
+
+    cfg = compose_config(["preset=tiny", f"backbone={backbone}", f"backbone.assets_dir={tmp_path}"])
+    plugin = build_plugin(BACKBONES, cfg.backbone, "backbone")
+    inputs, outputs = features([SENSORS[0]], (CAMERA,), size=64)
+    config = plugin.make_config(inputs, outputs, [SENSORS[0]], {"sensor": {}}, "cpu")
+    policy = plugin.build_policy(config).eval()
+    pre, _ = plugin.make_processors(config, stats({"observation.state": 4, "action": 4}))
+    b = pre(batch([SENSORS[0], CAMERA], size=64))
+    prepare = policy.prepare_images if backbone == "smolvla" else policy._preprocess_images
+    images, _ = prepare(b)
+    with torch.no_grad():
+        tokens = [
+            policy.model.embed_image(image, key).shape[1]
+            for image, key in zip(images, policy.model.image_keys, strict=True)
+        ]
+    assert tokens == [16, 16]
 
 
 def test_cameras_share_one_vision_pass_with_the_tokens_each_would_get_alone(assets):

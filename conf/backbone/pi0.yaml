@@ -6,17 +6,26 @@ pretrained: null
 strict_load: true
 # null: the checkpoint's tokenizer, else google/paligemma-3b-pt-224
 tokenizer: null
-tiny: {}
+# The tiny random PaliGemma (preset=paper loads pretrained weights instead): SigLIP has no pixel shuffle, so
+# it reads the 64x64 frames resized to 32x32 through 8-pixel patches, 16 tokens per image as SmolVLA's tiny
+# encoder gives, with two vision layers of width 64. On the thermal main job it completed 74% of 50 trials at
+# training seed 0 and 0-2% at seeds 1-3; 64x64 through 16-pixel patches (16 tokens too, one layer of width 32)
+# 12% of 25 at seed 0 (README, "Learning at CPU scale"). Every TinyPi0Spec field can be set here.
+tiny:
+  image_size: 32
+  patch_size: 8
+  vision_hidden: 64
+  vision_layers: 2
 assets_dir: ${data.dir}/models
 # The tiny backbone's CPU-scale schedule (used with `tiny`, never with pretrained weights, whose chunking
 # and optimiser presets come from the checkpoint); backbone.policy below overrides it.
 tiny_policy:
   chunk_size: 10
-  n_action_steps: 10
+  n_action_steps: 5   # re-plan every 5 steps (half a chunk), as smolvla.yaml
   num_inference_steps: 4
   scheduler_warmup_steps: 100          # 100 steps of warm-up, then cosine decay to the end (as smolvla.yaml)
   scheduler_decay_steps: ${train.max_steps}
-  optimizer_lr: 1.0e-3
+  optimizer_lr: 4.0e-3   # smolvla.yaml's rate: on the thermal main job (seed 0), 1e-3 gave 4% of 50 trials
 # LoRA (peft, the `lora` extra) on the language model and the action expert: r > 0 trains low-rank adapters
 # there instead of their weights (everything else trains as configured); export merges them into the weights.
 lora:

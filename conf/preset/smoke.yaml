@@ -1,8 +1,10 @@
 # @package _global_
-# Seconds, not minutes: what the tests compose. The smallest tiny backbone (16-pixel patches, one vision layer
-# of width 32) and a short schedule; it runs every code path but learns no task (preset=tiny does).
+# Seconds, not minutes: what the tests compose. The smallest tiny backbone (64x64 images through 16-pixel
+# patches, one vision layer of width 32) and a short schedule; it runs every code path but learns no task
+# (preset=tiny does).
 backbone:
   tiny:
+    image_size: 64
     patch_size: 16
     vision_hidden: 32
     vision_layers: 1
