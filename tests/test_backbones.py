@@ -6,9 +6,10 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from omnivla.backbones.base import PretrainedUnavailableError
-from omnivla.backbones.testing import ACTION_DIM, STATE_DIM, batch, features, make_tiny, stats
+from omnivla.backbones.testing import batch, make_tiny
 from omnivla.perception.pipeline import build_plugin
 from omnivla.registry import BACKBONES
 from tests.conftest import compose_config
@@ -78,12 +79,9 @@ def test_the_cpu_scale_tiny_encoders_read_a_64x64_frame_as_16_tokens(backbone, t
     """``preset=tiny``'s encoders (README, "Learning at CPU scale"): SmolVLA's 8-pixel patches and 2x pixel
     shuffle give 8 x 8 / 4 = 16 tokens; Pi0's SigLIP has no shuffle and gets 16 from the frame resized to its
     32 x 32 resolution (4 x 4 patches of 8 pixels). 64 x 64 through 8-pixel patches would be 64 for Pi0."""
-    cfg = compose_config(["preset=tiny", f"backbone={backbone}", f"backbone.assets_dir={tmp_path}"])
-    plugin = build_plugin(BACKBONES, cfg.backbone, "backbone")
-    inputs, outputs = features([SENSORS[0]], (CAMERA,), size=64)
-    config = plugin.make_config(inputs, outputs, [SENSORS[0]], {"sensor": {}}, "cpu")
-    policy = plugin.build_policy(config).eval()
-    pre, _ = plugin.make_processors(config, stats({"observation.state": STATE_DIM, "action": ACTION_DIM}))
+    tiny = OmegaConf.to_container(compose_config(["preset=tiny", f"backbone={backbone}"]).backbone.tiny)
+    _, policy, pre, _ = make_tiny(backbone, [SENSORS[0]], tmp_path, tiny=tiny)
+    policy.eval()
     b = pre(batch([SENSORS[0], CAMERA], size=64))
     prepare = policy.prepare_images if backbone == "smolvla" else policy._preprocess_images
     images, _ = prepare(b)

@@ -24,14 +24,20 @@ def stats(keys_dims: dict[str, int]) -> dict:
 
 
 def make_tiny(
-    backbone: str, sensor_keys: list[str], assets: Path, camera_keys=("observation.images.top",), **policy
+    backbone: str,
+    sensor_keys: list[str],
+    assets: Path,
+    camera_keys=("observation.images.top",),
+    tiny: dict | None = None,
+    **policy,
 ):
-    """(plugin, policy, preprocessor, postprocessor) of a tiny random policy; ``policy``: config overrides."""
+    """(plugin, policy, preprocessor, postprocessor) of a tiny random policy; ``tiny``: the architecture's
+    sizes (default: the smallest), ``policy``: config overrides."""
     plugin = build_plugin(
         BACKBONES,
         {
             "plugin": backbone,
-            "tiny": {},
+            "tiny": dict(tiny or {}),
             "assets_dir": str(assets),
             "policy": {"chunk_size": CHUNK, "n_action_steps": CHUNK, **policy},
         },
