@@ -88,39 +88,25 @@ def test_multirun_gives_one_folder_per_job_and_survives_a_crashing_job(tiny_over
     assert (ok / "metrics.json").exists(), crash.stderr[-4000:]
 
 
-def test_ddp_on_two_cpu_processes(tiny_overrides, tmp_path):
-    out = run_train(
-        [*tiny_overrides, "trainer=ddp_cpu", "train.max_steps=2", f"hydra.run.dir={tmp_path}/ddp"],
-        cwd=tmp_path,
-    )
-    assert out.returncode == 0, out.stderr[-4000:]
-    assert json.loads((tmp_path / "ddp" / "metrics.json").read_text())["global_step"] == 2
-    assert "distributed_backend=gloo" in out.stderr + out.stdout
-
-
-def test_ddp_ranks_train_on_different_data_and_end_with_identical_weights(tiny_overrides, tmp_path):
+def test_train_py_under_ddp_trains_two_ranks_on_different_data_to_identical_weights(tiny_overrides, tmp_path):
+    """`python train.py trainer=ddp_cpu`: two gloo ranks (Lightning re-runs the command for rank 1), each
+    dumping its weights and the frames it trained on (tests/helpers/ddp_probe.py's callback)."""
     import torch
 
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONPATH": str(ROOT)}
-    args = [*tiny_overrides, "train.max_steps=3", "train.batch_size=2"]
-    out = warm.run(
-        [sys.executable, "-m", "tests.helpers.ddp_probe", str(tmp_path), *args],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert out.returncode == 0, out.stderr[-4000:]
-    seen = [set(json.loads((tmp_path / f"rank{r}.json").read_text())) for r in (0, 1)]
-    assert seen[0] and seen[1] and not seen[0] & seen[1]  # each rank its own shard of the data
-    start = compose_config(tiny_overrides, tmp_path / "fresh")
-    first, second = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
     from omnivla.training.train import build
 
-    initial = build(start)[0].policy.state_dict()
-    moved = [k for k in first if not torch.equal(first[k], initial[k])]
-    assert moved  # it trained
+    args = [*tiny_overrides, "train.max_steps=3", "train.batch_size=2"]
+    dump = f"+callbacks.dump_rank={{_target_: tests.helpers.ddp_probe.DumpRank, out: '{tmp_path}'}}"
+    out = run_train([*args, "trainer=ddp_cpu", dump, f"hydra.run.dir={tmp_path}/ddp"], cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-4000:]
+    assert "distributed_backend=gloo" in out.stderr + out.stdout
+    assert json.loads((tmp_path / "ddp" / "metrics.json").read_text())["global_step"] == 3
+    assert (tmp_path / "ddp" / "policy" / "model.safetensors").exists()
+    seen = [set(json.loads((tmp_path / f"rank{r}.json").read_text())) for r in (0, 1)]
+    assert seen[0] and seen[1] and not seen[0] & seen[1]  # each rank its own shard of the data
+    first, second = (torch.load(tmp_path / f"rank{r}.pt") for r in (0, 1))
+    initial = build(compose_config(args, tmp_path / "fresh"))[0].policy.state_dict()
+    assert [k for k in first if not torch.equal(first[k], initial[k])]  # it trained
     for key, value in first.items():
         torch.testing.assert_close(second[key], value, rtol=0, atol=0, msg=key)  # gradients all-reduced
 

@@ -78,9 +78,10 @@ def _run(actor, sim, live, task: str, seed: int, max_steps: int, video) -> Trial
         result.steps = step + 1
         if live.success:
             break
-    result.right_object = live.right_object
-    result.manipulation = live.manipulation_done
-    result.success = live.success and result.failure is None
+    # plain bools: a simulator's numpy ones (np.bool_) would stop the trial's JSON from being written
+    result.right_object = bool(live.right_object)
+    result.manipulation = bool(live.manipulation_done)
+    result.success = bool(live.success) and result.failure is None
     if not result.success and result.failure is None:
         result.failure = f"timeout after {result.steps} steps"
     if video is not None and frames:

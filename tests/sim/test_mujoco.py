@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
+from omnivla.eval.metrics import TrialResult
 from omnivla.perception.segmenter import OBJECT_LABELS_KEY
 from omnivla.registry import SENSORS
 from omnivla.sim.mujoco import so101
@@ -28,6 +31,12 @@ def sim(sensors):
 def _run_expert(live) -> None:
     for action in live.expert:
         live.command(action)
+
+
+def _trial_json(live, task: str) -> dict:
+    """The outcome as evaluate.py writes it (trials/<task>_<i>.json): it must serialise, so plain bools."""
+    result = TrialResult(task, 0, 0, live.right_object, live.success, live.manipulation_done)
+    return json.loads(json.dumps(result.to_json()))
 
 
 def test_ik_reaches_points_pointing_down(sim) -> None:
@@ -85,6 +94,7 @@ def test_expert_succeeds_and_stages(sim, task) -> None:
             _run_expert(live)
             wins += live.success
             assert live.right_object  # the expert grasps the target first
+            assert _trial_json(live, task)["success"] is True
         finally:
             live.close()
     assert wins == 6
@@ -107,6 +117,8 @@ def test_wrong_candidate_is_stage_one_failure_with_the_manipulation_done(sim, ta
         assert live.manipulated and live.manipulated[0] is wrong
         assert not live.right_object and not live.success
         assert live.manipulation_done
+        outcome = _trial_json(live, task)
+        assert (outcome["right_object"], outcome["success"], outcome["manipulation"]) == (False, False, True)
     finally:
         live.close()
 

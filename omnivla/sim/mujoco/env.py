@@ -395,7 +395,7 @@ def covered_fraction(cloth_xy: np.ndarray, cloth_half: tuple[float, float], phon
         max(0.0, min(c + hc, p + hp) - max(c - hc, p - hp))
         for c, hc, p, hp in zip(cloth_xy, cloth_half, phone.xyz[:2], phone.half, strict=True)
     ]
-    return overlap[0] * overlap[1] / (4 * phone.half[0] * phone.half[1])
+    return float(overlap[0] * overlap[1] / (4 * phone.half[0] * phone.half[1]))
 
 
 def _thermal_plugin(sensors: dict[str, SensorPlugin]) -> TemperatureCamera | None:
