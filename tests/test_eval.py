@@ -90,6 +90,34 @@ def test_out_of_range_actions_are_clipped_and_counted_and_a_stuck_policy_times_o
     assert far.failure == "timeout after 6 steps" and not far.right_object
 
 
+class NumpyFlags:
+    """An episode whose outcome flags are numpy bools (as MuJoCo's acoustic ones once were)."""
+
+    def __init__(self, live) -> None:
+        self.live = live
+
+    def __getattr__(self, name: str):
+        value = getattr(self.live, name)
+        return np.bool_(value) if name in ("success", "right_object", "manipulation_done") else value
+
+
+class NumpyFlagsSim:
+    def __init__(self, sim) -> None:
+        self.sim = sim
+
+    def __getattr__(self, name: str):
+        return getattr(self.sim, name)
+
+    def start(self, task: str, seed: int) -> NumpyFlags:
+        return NumpyFlags(self.sim.start(task, seed))
+
+
+def test_a_trial_with_numpy_outcome_flags_is_written_as_json(sim):
+    result = run_trial(ExpertActor(sim), NumpyFlagsSim(sim), "thermal", 0, max_steps=40)
+    written = json.loads(json.dumps(result.to_json()))  # what evaluate.py writes for every trial
+    assert (written["success"], written["right_object"], written["manipulation"]) == (True, True, True)
+
+
 @pytest.fixture(scope="module")
 def checkpoint(data_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("evalrun")
