@@ -5,10 +5,12 @@ closed-loop evaluation on held-out placements (seeds from 1000; training uses se
 training. Prints success, stage-1 (right object), manipulation (the motion done on whichever candidate was
 grasped) and wall time per representation, then one JSON line.
 
-It also prints where the first action chunk goes, open loop from the home pose, against the expert's: the
-median x/y distance (cm) at training and at held-out placements. At the home pose the state is the same in
-every episode, so only the images can say where to go: a policy that copies its state, or memorises its
-training scenes, shows here first (a grasp needs the gripper within 3.5 cm of the object)::
+It also prints where the first action chunk goes, open loop from the home pose, at training and at held-out
+placements: the median x/y distance (cm) to the expert's, to the nearest candidate, and the spread of chunks
+sampled with other flow-matching noise. At the home pose the state is the same in every episode, so only the
+images can say where to go: a policy that copies its state, or memorises its training scenes, shows here
+first (a grasp needs the gripper within 3.5 cm of the object), and so does one that averages candidates it
+cannot tell apart instead of choosing one (far from every candidate, with a small spread)::
 
     python bench/learning.py --task thermal
     python bench/learning.py --task mmwave --episodes 200 --steps 3000 -- backbone.policy.n_action_steps=5
@@ -73,15 +75,33 @@ def train_and_evaluate(rep: str, args: argparse.Namespace, out: Path, extra: lis
     }
 
 
-def first_chunk_error(policy_dir: Path, task: str, args: argparse.Namespace, n: int = 20) -> dict:
-    """Median x/y distance (cm) between the end of the first predicted chunk, from the home pose, and where
-    the expert is at that step; at ``n`` training placements and ``n`` held-out ones."""
+def landing_cm(ends, candidates, expert) -> tuple[list[float], list[float], float]:
+    """Samples' x/y ends (k, 2), candidates (c, 2), the expert's x/y (2,), in metres: each sample's distance
+    (cm) to the expert and to its nearest candidate, and their spread (mean distance from their mean)."""
     import numpy as np
+
+    to_expert = 100 * np.linalg.norm(ends - expert, axis=1)
+    to_nearest = 100 * np.linalg.norm(ends[:, None] - candidates[None], axis=2).min(axis=1)
+    spread = 100 * float(np.linalg.norm(ends - ends.mean(axis=0), axis=1).mean())
+    return to_expert.tolist(), to_nearest.tolist(), spread
+
+
+def first_chunk_error(policy_dir: Path, task: str, args: argparse.Namespace, n: int = 20) -> dict:
+    """Where the end of the first predicted chunk, from the home pose, lands: ``expert`` is the median x/y
+    distance (cm) to where the expert is at that step, ``nearest`` to the nearest candidate, and ``spread``
+    the median distance of ``args.samples`` chunks (other flow-matching noise) from their mean; at ``n``
+    training placements and ``n`` held-out ones.
+
+    A policy that chooses among candidates it cannot tell apart lands near one of them (small ``nearest``,
+    ``spread`` up to the candidates' distance); one that averages them lands between them with a small
+    ``spread``."""
+    import numpy as np
+    import torch
 
     from omnivla.data.synthetic import SyntheticSpec, episode_seed
     from omnivla.inference import OmniVLAPolicy
     from omnivla.registry import SENSORS
-    from omnivla.sim.tabletop import TASKS, TabletopSim
+    from omnivla.sim.tabletop import GRIPPABLE, TASKS, TabletopSim
 
     policy = OmniVLAPolicy.from_pretrained(policy_dir)
     _, h, w = policy.policy.config.input_features[policy.pipeline.rgb_key].shape
@@ -90,15 +110,26 @@ def first_chunk_error(policy_dir: Path, task: str, args: argparse.Namespace, n: 
     train_seeds = [episode_seed(spec, i, task) for i in range(min(n, args.episodes))]
     out = {}
     for split, seeds in (("train", train_seeds), ("heldout", range(args.eval_seed, args.eval_seed + n))):
-        errors = []
+        expert_cm, nearest_cm, spread_cm = [], [], []
         for seed in seeds:
             live = sim.start(task, seed)
             live.command(live.state)
-            policy.reset()
-            chunk = policy.predict_action_chunk(live.observation())
+            candidates = np.array([(o.x, o.y) for o in live.objects if o.name == GRIPPABLE[task]])
+            ends = []
+            for sample in range(args.samples):
+                torch.manual_seed(sample)
+                policy.reset()
+                chunk = policy.predict_action_chunk(live.observation())
+                ends.append(chunk[-1, :2])
             expert = sim.expert_trajectory(task, seed)[min(len(chunk), sim.episode_length - 1)]
-            errors.append(100 * float(np.hypot(*(chunk[-1, :2] - expert[:2]))))
-        out[split] = round(float(np.median(errors)), 1)
+            to_expert, to_nearest, spread = landing_cm(np.array(ends), candidates, expert[:2])
+            expert_cm += to_expert
+            nearest_cm += to_nearest
+            spread_cm.append(spread)
+        out[split] = {
+            name: round(float(np.median(values)), 1)
+            for name, values in (("expert", expert_cm), ("nearest", nearest_cm), ("spread", spread_cm))
+        }
     policy.close()
     return out
 
@@ -113,6 +144,9 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=25, help="closed-loop trials per representation")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-seed", type=int, default=1000, help="first placement seed of the trials")
+    parser.add_argument(
+        "--samples", type=int, default=4, help="first chunks sampled per placement (flow-matching noise)"
+    )
     parser.add_argument("--representations", nargs="+", default=list(REPRESENTATIONS))
     parser.add_argument("--data-dir", default=str(ROOT / "data"))
     parser.add_argument("--out", default=None, help="folder for the runs (default: a temporary one)")
@@ -135,9 +169,14 @@ def main() -> None:
             reach = res["first_chunk_cm"]
             print(
                 f"{rep:>7}: success {res['success']:.0%}  stage 1 {res['stage1']:.0%}  manipulation "
-                f"{res['manipulation']:.0%}  ({res['trials']} trials, {res['seconds']:.0f} s); first chunk "
-                f"off by {reach['train']:.1f} cm (training placements) / {reach['heldout']:.1f} cm (held out)"
+                f"{res['manipulation']:.0%}  ({res['trials']} trials, {res['seconds']:.0f} s)"
             )
+            for split, label in (("train", "training placements"), ("heldout", "held out")):
+                cm = reach[split]
+                print(
+                    f"{'':>9}first chunk ({label}): {cm['expert']:.1f} cm from the expert, "
+                    f"{cm['nearest']:.1f} cm from the nearest candidate, spread {cm['spread']:.1f} cm"
+                )
         else:
             print(
                 f"{rep:>7}: FAILED after {res['seconds']:.0f} s (log: {out / (rep + '.log')})\n{res['error']}"

@@ -93,6 +93,22 @@ def test_the_cpu_scale_tiny_encoders_read_a_64x64_frame_as_16_tokens(backbone, t
     assert tokens == [16, 16]
 
 
+def test_tiny_pi0_key_value_heads_and_head_width_are_set_in_both_gemmas(tmp_path):
+    """Pi0's joint attention concatenates the VLM's and the expert's keys/values, so ``kv_heads`` and
+    ``head_dim`` must size both; 8 query heads (lerobot's hard-coded count) read them."""
+    _, policy, pre, _ = make_tiny("pi0", [SENSORS[0]], tmp_path, tiny={"kv_heads": 2, "head_dim": 16})
+    model = policy.model.paligemma_with_expert
+    for gemma in (model.paligemma.model.language_model, model.gemma_expert.model):
+        attention = gemma.layers[0].self_attn
+        assert attention.k_proj.out_features == attention.v_proj.out_features == 2 * 16
+        assert attention.q_proj.out_features == 8 * 16
+    policy.train()
+    loss, _ = policy.forward(pre(batch([SENSORS[0], CAMERA])))
+    loss.backward()
+    assert torch.isfinite(loss)
+    assert model.gemma_expert.model.layers[0].self_attn.k_proj.weight.grad.abs().sum() > 0
+
+
 def test_cameras_share_one_vision_pass_with_the_tokens_each_would_get_alone(assets):
     """SmolVLA's cameras go through the vision encoder as one batch; each camera's tokens equal those of
     encoding it alone, through its own projector."""

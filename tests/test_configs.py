@@ -129,6 +129,22 @@ def test_tiny_schedule_applies_to_the_tiny_backbone_and_a_user_override_wins(tmp
     assert config.optimizer_lr == cfg.backbone.tiny_policy.optimizer_lr
 
 
+def test_preset_tiny_trains_each_backbone_with_its_own_batch_and_a_user_batch_wins(tmp_path):
+    """Pi0's tiny recipe trains with batches of 64, SmolVLA's with 32 (README, "Learning at CPU scale");
+    a backbone config without ``tiny_batch_size`` gets 32; train.batch_size on the command line and
+    preset=paper's own batch are never replaced."""
+
+    def batch(*overrides: str) -> int:
+        return compose_config(["preset=tiny", *overrides]).train.batch_size
+
+    assert batch("backbone=smolvla") == 32 and batch("backbone=pi0") == 64
+    assert batch("backbone=pi0", "train.batch_size=16") == 16
+    assert batch("backbone=pi0", "~backbone.tiny_batch_size") == 32
+    assert compose_config(["preset=paper", "backbone=pi0"]).train.batch_size == 32
+    cfg = compose_config(["preset=tiny", "backbone=pi0", f"backbone.assets_dir={tmp_path}"])
+    assert build_plugin(BACKBONES, cfg.backbone, "backbone").tiny_batch_size == 64
+
+
 def tiny_learning_rates(backbone: str, tmp_path: Path, overrides: list[str]) -> tuple[list[float], float]:
     """The learning rate of every step of a tiny run, from the module's own optimizer and scheduler."""
     import torch

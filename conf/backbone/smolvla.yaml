@@ -28,6 +28,8 @@ tiny_policy:
   # a short schedule (preset=tiny: 1500 steps) wants a high rate: on the thermal task, at 2000 steps with a
   # 6-pixel shift, 2e-3 gave 56%, 3e-3 64% and 4e-3 80% of 25 held-out trials (README, "Learning at CPU scale")
   optimizer_lr: 4.0e-3
+# The batch preset=tiny trains this tiny backbone with (its train.batch_size reads it)
+tiny_batch_size: 32
 # LoRA (peft, the `lora` extra) on the language model and the action expert: r > 0 trains low-rank adapters
 # there instead of their weights (everything else trains as configured); export merges them into the weights.
 lora:

@@ -1,6 +1,6 @@
 # @package _global_
 # A policy that learns a tabletop task on a laptop CPU: the tiny random backbone (trainable encoder, sin-cos
-# position code, learning rate 4e-3 after a 100-step warm-up), 1500 steps of batch 32, planar shift
+# position code, learning rate 4e-3 after a 100-step warm-up), 1500 steps of batch 32 (Pi0: 64), planar shift
 # augmentation, x/y state dropout (README, "Learning at CPU scale"). Tests use preset=smoke; tests/test_learning.py trains this preset.
 data:
   # all 100 demonstrations train, as in the paper (closed-loop evaluation at new placements is the measure);
@@ -18,7 +18,8 @@ train:
   state_dropout: 0.5
   state_dropout_dims: position   # all | position (what the data source declares; all otherwise) | [i, ...]
   max_steps: 1500
-  batch_size: 32
+  # the backbone's CPU-scale batch (conf/backbone/*.yaml: SmolVLA 32, Pi0 64); train.batch_size=N overrides it
+  batch_size: ${oc.select:backbone.tiny_batch_size,32}
   num_workers: 0
   # decode the columns read into memory once when they fit (frames.ChunkedFrames) and keep the sensor images
   # rendered from them (up to as many MiB again); 0 reads from Arrow and renders every time

@@ -180,6 +180,7 @@ class BackbonePlugin(ABC):
         strict_load: bool = True,
         tiny_policy: dict[str, Any] | None = None,
         lora: dict[str, Any] | None = None,
+        tiny_batch_size: int | None = None,
     ) -> None:
         self.pretrained = optional_user_path(pretrained, "backbone.pretrained")
         #: a pretrained checkpoint must fit tensor by tensor (False: load anyway, logging what did not fit)
@@ -191,6 +192,9 @@ class BackbonePlugin(ABC):
         self.policy_overrides = {k: v for k, v in (policy or {}).items() if v is not None}
         #: the tiny backbone's CPU-scale schedule, applied under ``tiny`` only (never to pretrained weights)
         self.tiny_policy = dict(tiny_policy or {})
+        #: the batch preset=tiny trains the tiny backbone with: that preset's train.batch_size reads it from
+        #: the backbone config (32 where a backbone config has none); accepted here so that config builds
+        self.tiny_batch_size = tiny_batch_size
         self.lora = LoraSettings.from_config(lora)
 
     def preflight(self) -> None:

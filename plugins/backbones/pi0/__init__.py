@@ -34,6 +34,7 @@ class TinyPi0Spec:
     depth: int = 2
     num_heads: int = 8  # lerobot's Pi0 attention hard-codes 8 query heads
     head_dim: int = 8
+    kv_heads: int = 1  # Pi0 (Gemma 2B and 300M) shares one key/value head among the 8 query heads
     vocab_size: int = 400
 
 
