@@ -115,11 +115,12 @@ def first_chunk_error(policy_dir: Path, task: str, args: argparse.Namespace, n: 
             live = sim.start(task, seed)
             live.command(live.state)
             candidates = np.array([(o.x, o.y) for o in live.objects if o.name == GRIPPABLE[task]])
+            observation = live.observation()  # one observation, sampled with other noise each time
             ends = []
             for sample in range(args.samples):
                 torch.manual_seed(sample)
                 policy.reset()
-                chunk = policy.predict_action_chunk(live.observation())
+                chunk = policy.predict_action_chunk(observation)
                 ends.append(chunk[-1, :2])
             expert = sim.expert_trajectory(task, seed)[min(len(chunk), sim.episode_length - 1)]
             to_expert, to_nearest, spread = landing_cm(np.array(ends), candidates, expert[:2])
