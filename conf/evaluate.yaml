@@ -10,6 +10,7 @@ device: null           # cuda for bf16 on GPU
 missing_sensor: error  # or blank
 sim: tabletop          # tabletop (lightweight, fast) | mujoco (the SO-101 benchmark)
 shift: null            # mujoco only: drink | foam | towel (the paper's generalisation study)
+candidates: null       # tabletop only: null = the benchmark's 2-3 per scene; 1-3 fixes it (a diagnostic)
 prompt_refresh_s: null # e.g. 2.0: the checkpoint's prompter runs in a background thread, as on the robot
 segment_every: null    # e.g. 3: the checkpoint's segmenter runs every 3rd control step, masks held between
 

@@ -28,6 +28,27 @@ def test_generation_is_reused_and_keyed_by_settings(dataset, data_dir):
     assert not list(root.parent.glob("*.partial"))
 
 
+@pytest.mark.parametrize("candidates", [1, None])
+def test_data_candidates_records_scenes_with_that_many_candidates(data_dir, candidates):
+    from dataclasses import replace
+
+    from omnivla.sim.tabletop import LABELS_KEY
+
+    spec = SyntheticSpec(
+        tasks=("thermal",), sensors=("thermal",), episodes_per_task=4, episode_length=3, candidates=candidates
+    )
+    if candidates is not None:
+        assert spec.fingerprint() != replace(spec, candidates=None).fingerprint()
+    repo_id, root = ensure_synthetic_dataset(spec, data_dir)
+    dataset = LeRobotDataset(repo_id, root=root)
+    per_episode = {}
+    for item in (dataset[i] for i in range(len(dataset))):
+        per_episode.setdefault(int(item["episode_index"]), set()).add(int(item[LABELS_KEY].max()))
+    # each can is drawn with its own label 1..n (the bowl is 0): the highest label counts the candidates
+    counts = {label for labels in per_episode.values() for label in labels}
+    assert counts == ({1} if candidates == 1 else {2, 3}), per_episode
+
+
 def test_fast_reader_matches_lerobot_delta_timestamps(dataset):
     repo_id, root = dataset
     episodes = [0, 2, 3]
@@ -270,3 +291,13 @@ def test_cached_sensor_images_are_rendered_once_and_equal_the_rendered_ones(data
     renders.clear()
     tiny_budget[0], tiny_budget[0]
     assert len(renders) == 2
+
+
+def test_a_bad_data_candidates_is_named_before_anything_is_generated(tmp_path):
+    from omnivla.data.sources import resolve_source
+    from tests.conftest import compose_config
+
+    cfg = compose_config([f"data.dir={tmp_path}", "data.candidates=4"])
+    with pytest.raises(ValueError, match=r"data.candidates must be null .* got 4"):
+        resolve_source(cfg.data, cfg.sensor)
+    assert not list(tmp_path.iterdir())

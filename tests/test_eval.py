@@ -165,6 +165,19 @@ def test_evaluate_refuses_unknown_tasks_and_a_checkpoint_without_the_tasks_senso
         evaluate(eval_cfg(checkpoint, task="mmwave"), tmp_path)
 
 
+def test_evaluate_fixes_the_candidate_count_on_the_tabletop_only(checkpoint, tmp_path, monkeypatch):
+    from omnivla.eval import evaluate as module
+
+    built = []
+    monkeypatch.setattr(module, "TabletopSim", lambda *a, **kw: built.append(kw) or TabletopSim(*a, **kw))
+    summary = module.evaluate(eval_cfg(checkpoint, candidates=1, trials=1, videos=0), tmp_path / "one")
+    assert summary["thermal"]["trials"] == 1 and [kw["candidates"] for kw in built] == [1]
+    with pytest.raises(ValueError, match="candidates=1 needs sim=tabletop"):
+        module.evaluate(eval_cfg(checkpoint, candidates=1, sim="mujoco"), tmp_path / "mujoco")
+    with pytest.raises(ValueError, match=r"candidates must be null .* got 0"):
+        module.evaluate(eval_cfg(checkpoint, candidates=0), tmp_path / "zero")
+
+
 def test_evaluate_py_runs_from_the_command_line(checkpoint, tmp_path):
     out = subprocess.run(
         [

@@ -107,6 +107,17 @@ def test_eval_config_merges_evaluate_yaml_and_expands_auto_to_the_run_sensors(tm
         eval_config(typo, tmp_path)
 
 
+def test_eval_evaluates_the_candidate_count_the_data_was_recorded_with_unless_told_otherwise(tmp_path):
+    assert eval_config(compose_config(["eval={trials:2}"], tmp_path), tmp_path).candidates is None
+    one = compose_config(["data.candidates=1", "eval={trials:2}"], tmp_path)
+    assert eval_config(one, tmp_path).candidates == 1
+    told = compose_config(["data.candidates=1", "eval={trials:2,candidates:3}"], tmp_path)
+    assert eval_config(told, tmp_path).candidates == 3
+    bad = compose_config(["eval={trials:2,candidates:5}"], tmp_path)
+    with pytest.raises(ValueError, match=r"eval.candidates must be null .* got 5"):
+        eval_config(bad, tmp_path)
+
+
 def test_a_training_job_with_eval_writes_the_evaluation_into_the_run(tiny_overrides, tmp_path):
     overrides = [*tiny_overrides, "train.max_steps=2", "eval={task:auto,trials:2,max_steps:3,videos:1}"]
     run(compose_config(overrides, tmp_path))

@@ -11,6 +11,9 @@ episode_length: 30
 image_size: [64, 64]
 fps: 10
 seed: 0
+# candidates per scene: null is the benchmark (2 or 3 identical ones, the hidden state tells which); 1 is a
+# diagnostic where RGB alone says where to go (README, "Results"); train.py's `eval` evaluates the same count
+candidates: null
 rgb_key: observation.images.top
 val_fraction: 0.2
 # The data is simulated for `sensors` and every configured sensor, with the configured rigs (board, camera

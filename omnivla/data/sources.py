@@ -55,7 +55,7 @@ def resolve_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None = None) -
 @DATA_SOURCES.register("synthetic")
 def synthetic_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> DatasetSource:
     """The embedded tabletop, simulated on first use with the configured rigs."""
-    from omnivla.sim.tabletop import TASKS
+    from omnivla.sim.tabletop import TASKS, check_candidates
 
     unknown = [t for t in data_cfg.tasks if t not in TASKS]
     if unknown:
@@ -74,6 +74,7 @@ def synthetic_source(data_cfg: DictConfig, sensor_cfg: DictConfig | None) -> Dat
         fps=data_cfg.fps,
         seed=data_cfg.seed,
         sensor_params=rigs,
+        candidates=check_candidates(data_cfg.get("candidates"), "data.candidates"),
     )
     repo_id, root = ensure_synthetic_dataset(spec, user_path(data_cfg.dir, "data.dir"))
     frame = tabletop_frame(spec.image_size)

@@ -33,6 +33,8 @@ class SyntheticSpec:
     #: each sensor's rig (``{plugin, **arguments}``, :func:`omnivla.sensors.rig.simulated_rigs`); a sensor
     #: not named here is simulated with its plugin's defaults
     sensor_params: dict[str, dict] = field(default_factory=dict)
+    #: candidates per scene: None for the benchmark's 2 or 3 (:data:`omnivla.sim.tabletop.CANDIDATES`)
+    candidates: int | None = None
 
     #: the simulator's modules, whose code version (with each sensor plugin's) keys the data
     simulator_modules: ClassVar[tuple[str, ...]] = ("omnivla.sim.tabletop", "omnivla.sim.scene")
@@ -53,7 +55,13 @@ def generate(spec: SyntheticSpec, root: Path, repo_id: str) -> Path:
     from omnivla.sim.tabletop import TabletopSim
 
     sensors = build_sensors(spec)
-    sim = TabletopSim(sensors, image_size=spec.image_size, episode_length=spec.episode_length, fps=spec.fps)
+    sim = TabletopSim(
+        sensors,
+        image_size=spec.image_size,
+        episode_length=spec.episode_length,
+        fps=spec.fps,
+        candidates=spec.candidates,
+    )
     dataset = LeRobotDataset.create(
         repo_id=repo_id,
         fps=spec.fps,

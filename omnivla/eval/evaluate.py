@@ -21,7 +21,7 @@ from omnivla.eval.metrics import markdown_table, summarize
 from omnivla.eval.rollout import run_trial
 from omnivla.paths import user_path
 from omnivla.sensors.rig import build_rig, simulated_rigs
-from omnivla.sim.tabletop import TASKS, TabletopSim
+from omnivla.sim.tabletop import TASKS, TabletopSim, check_candidates
 
 log = logging.getLogger(__name__)
 
@@ -64,12 +64,14 @@ def simulated_sensors(policy) -> dict:
     return {name: build_rig(name, rig) for name, rig in rigs.items()}
 
 
-def make_sim(name: str, policy, max_steps: int, fps: int, shift: str | None):
+def make_sim(name: str, policy, max_steps: int, fps: int, shift: str | None, candidates: int | None = None):
     """The simulator at the policy's image size (and, for MuJoCo, with the cameras the policy reads)."""
     _, h, w = policy.policy.config.input_features[policy.pipeline.rgb_key].shape
     sensors = simulated_sensors(policy)
     if name == "tabletop":
-        return TabletopSim(sensors, image_size=(h, w), episode_length=max(max_steps, 2), fps=fps)
+        return TabletopSim(
+            sensors, image_size=(h, w), episode_length=max(max_steps, 2), fps=fps, candidates=candidates
+        )
     from omnivla.sim.mujoco.env import CAMERAS, MujocoSim, camera_key
 
     features = policy.policy.config.input_features
@@ -101,6 +103,9 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         raise ValueError(f"sim: unknown '{sim_name}'; choose from {', '.join(SIMS)}")
     if cfg.get("shift") and sim_name != "mujoco":
         raise ValueError(f"shift={cfg.shift} needs sim=mujoco (the tabletop has no shifted scenes)")
+    candidates = check_candidates(cfg.get("candidates"))
+    if candidates is not None and sim_name != "tabletop":
+        raise ValueError(f"candidates={candidates} needs sim=tabletop (MuJoCo's scenes set their own)")
     tasks = task_list(cfg.task, sim_name)
     max_steps = int(cfg.max_steps or DEFAULT_STEPS[sim_name])
     # as on the robot: phrases refreshed in a background thread the control loop never waits for (stopped by
@@ -113,7 +118,7 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         segment_every=int(cfg.get("segment_every") or 1),
     )
     check_sensors(policy, tasks)
-    sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"))
+    sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"), candidates)
     check_action_space(policy, sim, sim_name)
     results = []
     try:

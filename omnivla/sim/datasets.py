@@ -27,10 +27,12 @@ STATE_NAMES = ["x", "y", "z", "gripper"]
 
 def spec_fingerprint(spec) -> str:
     """Short hash of every field of a generation spec (a dataclass) and of the version of the code that
-    simulates it (sensor plugins and simulator): the dataset folder's name tag."""
+    simulates it (sensor plugins and simulator): the dataset folder's name tag. Fields left at None are
+    not hashed, so a field added with a None default changes no existing spec's hash."""
     plugins = [str(spec.sensor_params.get(n, {}).get("plugin", n)) for n in spec.sensors]
     code = code_version(plugins, spec.simulator_modules)
-    blob = json.dumps({**asdict(spec), "code": code}, sort_keys=True, default=list)
+    fields = {key: value for key, value in asdict(spec).items() if value is not None}
+    blob = json.dumps({**fields, "code": code}, sort_keys=True, default=list)
     return hashlib.sha1(blob.encode()).hexdigest()[:10]
 
 

@@ -42,6 +42,9 @@ TABLE_RGB = (120, 104, 88)
 #: where candidates are placed (inside every sensor's field of view)
 PLACEMENT = Workspace(xmin=-0.2, xmax=0.2, ymin=-0.15, ymax=0.2)
 GRIPPABLE = {"thermal": "can", "mmwave": "lid", "acoustic": "cloth"}
+#: how many candidates a scene has (drawn per scene); ``candidates=`` fixes it, e.g. 1 for a scene where RGB
+#: alone says where to go (a diagnostic, never the benchmark)
+CANDIDATES = (2, 3)
 
 # Object kinds: footprint, height, look, radar amplitude. Temperatures and sounds are set per task.
 _KINDS: dict[str, dict] = {
@@ -116,9 +119,11 @@ class TabletopSim:
         image_size: tuple[int, int] = (64, 64),
         episode_length: int = 30,
         fps: int = 10,
+        candidates: int | None = None,
     ) -> None:
         if episode_length < 2:
             raise ValueError(f"episode_length must be >= 2, got {episode_length}")
+        self.candidates = check_candidates(candidates)
         self.sensors = dict(sensors)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.episode_length = int(episode_length)
@@ -147,14 +152,17 @@ class TabletopSim:
         """A new episode to step with commands (an expert's, or a policy's in closed-loop evaluation)."""
         if task not in TASKS:
             raise ValueError(f"unknown task '{task}'; tasks: {', '.join(TASKS)}")
-        return LiveEpisode(self, task, int(seed), _SETUPS[task](_task_rng(task, seed), swap_hidden))
+        return LiveEpisode(self, task, int(seed), self._setup(task, seed, swap_hidden))
 
     def expert_trajectory(self, task: str, seed: int, swap_hidden: bool = False) -> np.ndarray:
         """(episode_length, 4) commanded states of the scripted expert (privileged: it knows the target)."""
         if task not in TASKS:
             raise ValueError(f"unknown task '{task}'; tasks: {', '.join(TASKS)}")
-        setup = _SETUPS[task](_task_rng(task, seed), swap_hidden)
+        setup = self._setup(task, seed, swap_hidden)
         return _interpolate(setup.keyframes, setup.weights, self.episode_length)
+
+    def _setup(self, task: str, seed: int, swap_hidden: bool) -> _Setup:
+        return _SETUPS[task](_task_rng(task, seed), swap_hidden, self.candidates)
 
     def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The box commands are clipped to: the workspace, Z_RANGE, opening in [0, 1]."""
@@ -332,6 +340,25 @@ class LiveEpisode:
         )
 
 
+def check_candidates(candidates: int | None, key: str = "candidates") -> int | None:
+    """``candidates`` (the config ``key``): None (the benchmark: 2 or 3 per scene) or a count from 1 to 3."""
+    if candidates is None:
+        return None
+    whole = isinstance(candidates, int) and not isinstance(candidates, bool)
+    if not whole or not 1 <= candidates <= max(CANDIDATES):
+        raise ValueError(
+            f"{key} must be null (the benchmark's {CANDIDATES[0]} or {CANDIDATES[1]} per scene) or a whole "
+            f"number from 1 to {max(CANDIDATES)}, got {candidates!r}"
+        )
+    return candidates
+
+
+def _candidate_count(rng: np.random.Generator, candidates: int | None) -> int:
+    """The count is drawn either way, so a fixed count leaves the scene's other draws where they were."""
+    drawn = int(rng.integers(CANDIDATES[0], CANDIDATES[1] + 1))
+    return drawn if candidates is None else candidates
+
+
 def _task_rng(task: str, seed: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), TASKS.index(task)])
 
@@ -355,8 +382,8 @@ def _bounding_radius(name: str) -> float:
     )
 
 
-def _setup_thermal(rng: np.random.Generator, swap: bool) -> _Setup:
-    n = int(rng.integers(2, 4))
+def _setup_thermal(rng: np.random.Generator, swap: bool, candidates: int | None) -> _Setup:
+    n = _candidate_count(rng, candidates)
     pts = _place(rng, [_bounding_radius("can")] * n + [_bounding_radius("bowl")], margin=0.04)
     cold_c = float(rng.uniform(15.5, 18.0))
     warm_c = rng.uniform(36.0, 42.0, size=n)
@@ -381,8 +408,8 @@ def _setup_thermal(rng: np.random.Generator, swap: bool) -> _Setup:
     return _Setup([bowl, *cans], h + 1, keys, [5, 2, 1.5, 1.5, 3, 1.5, 1.2, 1.3])
 
 
-def _setup_mmwave(rng: np.random.Generator, swap: bool) -> _Setup:
-    n = int(rng.integers(2, 4))
+def _setup_mmwave(rng: np.random.Generator, swap: bool, candidates: int | None) -> _Setup:
+    n = _candidate_count(rng, candidates)
     pts = _place(rng, [_bounding_radius("lid")] * n, margin=0.03)
     offsets = rng.uniform(-0.02, 0.02, size=(n, 2))
     h = choose_hidden(rng, n, swap)
@@ -402,8 +429,8 @@ def _setup_mmwave(rng: np.random.Generator, swap: bool) -> _Setup:
     return _Setup(objs, h + 1, keys, [5, 2, 1.5, 3, 2.5])
 
 
-def _setup_acoustic(rng: np.random.Generator, swap: bool) -> _Setup:
-    n = int(rng.integers(2, 4))
+def _setup_acoustic(rng: np.random.Generator, swap: bool, candidates: int | None) -> _Setup:
+    n = _candidate_count(rng, candidates)
     pts = _place(rng, [_bounding_radius("cloth")] * n, margin=0.03)
     offsets = rng.uniform(-0.01, 0.01, size=(n, 2))
     phases = tuple(float(p) for p in rng.uniform(0, 2 * np.pi, size=len(PHONE_TONES_HZ)))

@@ -56,6 +56,11 @@ def eval_config(cfg: DictConfig, run_dir: Path) -> DictConfig:
     merged = OmegaConf.merge(defaults, {"task": "auto"}, requested, {"checkpoint": str(run_dir / "policy")})
     if merged.task == "auto":
         merged.task = eval_tasks(cfg)
+    if merged.get("candidates") is None and cfg.data.get("candidates") is not None:
+        merged.candidates = cfg.data.candidates  # scenes like the ones it trained on
+    from omnivla.sim.tabletop import check_candidates
+
+    check_candidates(merged.get("candidates"), "eval.candidates")
     if merged.get("device") is None:
         from omnivla.training.train import policy_device
 

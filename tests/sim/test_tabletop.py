@@ -131,3 +131,29 @@ def test_every_sensor_sees_every_task(sim, sensors) -> None:
 def test_unknown_task_lists_tasks(sim) -> None:
     with pytest.raises(ValueError, match="thermal, mmwave, acoustic"):
         sim.run_episode("olfactory", 0)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_a_fixed_candidate_count_sets_every_scene_and_leaves_its_other_draws_alone(sensors, task) -> None:
+    from omnivla.sim.tabletop import GRIPPABLE
+
+    def count(s: TabletopSim, seed: int) -> int:
+        return sum(o.name == GRIPPABLE[task] for o in s.start(task, seed).objects)
+
+    seeds = range(30)
+    benchmark = TabletopSim(sensors, image_size=HW)
+    drawn = [count(benchmark, seed) for seed in seeds]
+    assert set(drawn) == {2, 3}  # the benchmark: 2 or 3 identical candidates per scene (module docstring)
+    for fixed in (1, 2, 3):
+        sim = TabletopSim(sensors, image_size=HW, candidates=fixed)
+        assert [count(sim, seed) for seed in seeds] == [fixed] * len(seeds)
+        for seed in (s for s, n in zip(seeds, drawn, strict=True) if n == fixed):
+            assert sim.start(task, seed).objects == benchmark.start(task, seed).objects
+    one = TabletopSim(sensors, image_size=HW, candidates=1)
+    assert all(one.run_episode(task, seed).success for seed in range(5))  # the expert still does the task
+
+
+@pytest.mark.parametrize("bad", [0, 4, 1.5, True, "2"])
+def test_a_candidate_count_outside_1_to_3_is_refused_by_name(sensors, bad) -> None:
+    with pytest.raises(ValueError, match=r"candidates must be null .* from 1 to 3, got"):
+        TabletopSim(sensors, image_size=HW, candidates=bad)
