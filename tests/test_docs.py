@@ -41,7 +41,8 @@ from tests.helpers import warm
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 SHELL_FENCES = {"bash", "sh", "shell"}
-FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.M | re.S)
+# a fence may be indented (inside a list item): its lines are read stripped
+FENCE = re.compile(r"^[ \t]*```(\w*)[^\n]*\n(.*?)^[ \t]*```", re.M | re.S)
 INLINE = re.compile(r"`([^`]+)`")
 
 # The documented placeholders, made concrete: the one real sweep and the main run write exactly here, so
@@ -227,14 +228,18 @@ def test_an_unknown_or_broken_command_fails():
         "Run `python -m omnivla.nowhere --fast` first.\n\n"
         "```bash\n# a comment\npython train.py -m sensor=thermal \\\n  representation=rgb,raw  # why\n"
         "hf download lerobot/smolvla_base\n```\n"
+        "- a list item with its own block:\n\n  ```bash\n  python evaluate.py\n  ```\n\n"
+        "  and `python -m omnivla.preview` after it\n"
     )
     found = extract("SCRATCH.md", markdown)
     assert [str(c) for c in found] == [
         "SCRATCH.md:1: python -m omnivla.nowhere --fast",
         "SCRATCH.md:5: python train.py -m sensor=thermal representation=rgb,raw",
         "SCRATCH.md:7: hf download lerobot/smolvla_base",
+        "SCRATCH.md:12: python evaluate.py",
+        "SCRATCH.md:15: python -m omnivla.preview",
     ]
-    assert [rule_for(c.text) is None for c in found] == [True, False, True]
+    assert [rule_for(c.text) is None for c in found] == [True, False, True, False, False]
     # a scratch copy of README with a documented override broken (preset=papr): --cfg job fails on it
     scratch = extract("README.md (scratch)", (ROOT / "README.md").read_text().replace("=paper", "=papr"))
     broken = next(c for c in scratch if "preset=papr" in c.text and rule_for(c.text).kind == "cfg_job")
@@ -302,7 +307,7 @@ def composed_jobs(cmd: DocCommand) -> list[list[str]]:
         for key, value in (o.split("=", 1) for o in job):
             choices = cfg.hydra.runtime.choices
             got = choices[key] if key in choices else OmegaConf.select(cfg, key)
-            assert str(got) == value, f"{cmd}: job {job}: {key} is {got}"
+            assert str(got) == ("None" if value == "null" else value), f"{cmd}: job {job}: {key} is {got}"
         pipeline = SensorPipeline.from_config(
             cfg.sensor, cfg.representation, cfg.segmenter, cfg.prompter, rgb_key=cfg.data.rgb_key
         )
