@@ -116,6 +116,9 @@ def test_eval_evaluates_the_candidate_count_the_data_was_recorded_with_unless_to
     bad = compose_config(["eval={trials:2,candidates:5}"], tmp_path)
     with pytest.raises(ValueError, match=r"eval.candidates must be null .* got 5"):
         eval_config(bad, tmp_path)
+    mujoco = compose_config(["data.candidates=1", "eval={trials:2,sim:mujoco}"], tmp_path)
+    with pytest.raises(ValueError, match=r"eval.candidates=1 needs sim=tabletop"):
+        eval_config(mujoco, tmp_path)  # before training, as evaluate.py would after it
 
 
 def test_a_training_job_with_eval_writes_the_evaluation_into_the_run(tiny_overrides, tmp_path):

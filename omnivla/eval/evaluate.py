@@ -94,18 +94,25 @@ def check_action_space(policy, sim, sim_name: str) -> None:
         )
 
 
+def scene_options(cfg: DictConfig, prefix: str = "") -> tuple[str, int | None]:
+    """The simulator's name and the fixed candidate count, checked against each other and ``shift``; errors
+    name the keys with ``prefix`` (``eval.`` for a training run's own evaluation, checked before training)."""
+    sim_name = cfg.get("sim") or "tabletop"
+    if sim_name not in SIMS:
+        raise ValueError(f"{prefix}sim: unknown '{sim_name}'; choose from {', '.join(SIMS)}")
+    if cfg.get("shift") and sim_name != "mujoco":
+        raise ValueError(f"{prefix}shift={cfg.shift} needs sim=mujoco (the tabletop has no shifted scenes)")
+    candidates = check_candidates(cfg.get("candidates"), f"{prefix}candidates")
+    if candidates is not None and sim_name != "tabletop":
+        raise ValueError(f"{prefix}candidates={candidates} needs sim=tabletop (MuJoCo scenes set their own)")
+    return sim_name, candidates
+
+
 def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     from omnivla.inference import OmniVLAPolicy
 
     out_dir = Path(out_dir)
-    sim_name = cfg.get("sim") or "tabletop"
-    if sim_name not in SIMS:
-        raise ValueError(f"sim: unknown '{sim_name}'; choose from {', '.join(SIMS)}")
-    if cfg.get("shift") and sim_name != "mujoco":
-        raise ValueError(f"shift={cfg.shift} needs sim=mujoco (the tabletop has no shifted scenes)")
-    candidates = check_candidates(cfg.get("candidates"))
-    if candidates is not None and sim_name != "tabletop":
-        raise ValueError(f"candidates={candidates} needs sim=tabletop (MuJoCo's scenes set their own)")
+    sim_name, candidates = scene_options(cfg)
     tasks = task_list(cfg.task, sim_name)
     max_steps = int(cfg.max_steps or DEFAULT_STEPS[sim_name])
     # as on the robot: phrases refreshed in a background thread the control loop never waits for (stopped by

@@ -58,9 +58,9 @@ def eval_config(cfg: DictConfig, run_dir: Path) -> DictConfig:
         merged.task = eval_tasks(cfg)
     if merged.get("candidates") is None and cfg.data.get("candidates") is not None:
         merged.candidates = cfg.data.candidates  # scenes like the ones it trained on
-    from omnivla.sim.tabletop import check_candidates
+    from omnivla.eval.evaluate import scene_options
 
-    check_candidates(merged.get("candidates"), "eval.candidates")
+    scene_options(merged, "eval.")
     if merged.get("device") is None:
         from omnivla.training.train import policy_device
 
