@@ -137,7 +137,7 @@ class Rule:
 # First match wins. Every documented command must match one (test_every_documented_command_has_a_rule).
 RULES = [
     Rule("ci", r"python3\.12 -m venv \.venv && source \.venv/bin/activate"),
-    Rule("ci", r'pip install uv && uv pip install --compile-bytecode -e "\.\[dev\]"'),
+    Rule("ci", r'pip install uv && uv pip install -e "\.\[dev\]"'),
     Rule("ci", r"pytest"),
     Rule("sweep", r"python train\.py -m representation=rgb,raw,masked"),  # the one sweep run for real
     Rule("experiments", r"python train\.py -m experiment=<name>"),  # every conf/experiment/*.yaml

@@ -1,10 +1,11 @@
 """The CI learning test: the main job's recipe, trained here, must do its task at new placements.
 
 It trains `python train.py`'s default (preset=tiny, thermal, sensor-masked images, 100 demonstrations, a fixed
-seed) and evaluates 50 held-out placements in closed loop. The bar is what no policy without the thermal image
-can reach: a policy that sees only RGB picks the right can by chance (1 / number of cans). It fails when the
-sensor images stop reaching the policy, when the masks are wrong, or when actions are denormalised wrongly.
-About 4 minutes on 2 CPU cores.
+seed) for 1200 of its 1500 steps, so that the whole CI run stays under 10 minutes, and evaluates 50 held-out
+placements in closed loop. The bar is what no policy without the thermal image can reach: a policy that sees
+only RGB picks the right can by chance (1 / number of cans). It fails when the sensor images stop reaching the
+policy, when the masks are wrong, or when actions are denormalised wrongly (README, "Results").
+About 4 minutes on one of the 2 CPU cores.
 """
 
 from __future__ import annotations
@@ -16,7 +17,10 @@ import numpy as np
 from omnivla.training.entry import run
 from tests.conftest import compose_config
 
-TRIALS = 50  # the recipe completes 68-100% over six training seeds: 0.6 sits below the worst of them
+#: the recipe's schedule (its warm-up, then the cosine decay to the last step) over 1200 steps: training seeds
+#: 0, 1 and 2 completed 78%, 90% and 90% of these trials (one thread); 1000 steps left seed 2 at 0%
+STEPS = 1200
+TRIALS = 50
 EVAL_SEED = 1000  # evaluate.py's default: training placements use seeds below 1000
 
 
@@ -36,11 +40,17 @@ def test_the_main_job_learns_the_thermal_task_well_above_chance(data_dir, tmp_pa
             "preset=tiny",
             f"data.dir={data_dir}",
             "logger=csv",
+            f"train.max_steps={STEPS}",
             f"eval={{task: auto, trials: {TRIALS}, seed: {EVAL_SEED}, videos: 0}}",
         ],
         tmp_path,
     )
-    assert cfg.seed == 0 and list(cfg.sensor) == ["thermal"] and cfg.representation.mode == "masked"
+    assert (
+        cfg.seed == 0
+        and cfg.train.max_steps == STEPS
+        and list(cfg.sensor) == ["thermal"]
+        and cfg.representation.mode == "masked"
+    )
     run(cfg)  # what train.py runs: training, then the closed-loop evaluation of the exported policy
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     chance = chance_of_right_object("thermal", range(EVAL_SEED, EVAL_SEED + TRIALS))
