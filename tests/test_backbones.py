@@ -132,41 +132,44 @@ import json, sys, torch
 sys.path.insert(0, {root!r})
 from omnivla.backbones.loading import load_policy
 from omnivla.backbones.testing import batch
-policy, pre, post = load_policy({folder!r})
-assert type(policy).__name__ == {cls!r}, type(policy)
-b = batch({keys!r}); b.pop("action")
-torch.manual_seed(123)
-actions = post(policy.predict_action_chunk(pre(b)))
-print(json.dumps(actions.tolist()))
+for folder, cls in {checkpoints!r}:
+    policy, pre, post = load_policy(folder)
+    assert type(policy).__name__ == cls, type(policy)
+    b = batch({keys!r}); b.pop("action")
+    torch.manual_seed(123)
+    print(json.dumps(post(policy.predict_action_chunk(pre(b))).tolist()))
 """
 
 
-@pytest.mark.parametrize(
-    ("backbone", "cls"), [("smolvla", "OmniVLASmolVLAPolicy"), ("pi0", "OmniVLAPi0Policy")]
-)
-def test_checkpoint_round_trip_in_a_fresh_process_gives_the_same_actions(backbone, cls, assets, tmp_path):
+def test_checkpoint_round_trip_in_a_fresh_process_gives_the_same_actions(assets, tmp_path):
+    """Both backbones' checkpoints, loaded in one new interpreter (one start-up of torch and lerobot) that
+    never built either model."""
     from tests.conftest import ROOT
 
-    _, policy, pre, post = make_tiny(backbone, SENSORS, assets)
-    with torch.no_grad():  # make the sensor projectors differ from the RGB one, as after training
-        for p in policy.model.sensor_projectors.parameters():
-            p.mul_(1.5)
-    folder = tmp_path / "policy"
-    policy.save_pretrained(folder)
-    pre.save_pretrained(folder)
-    post.save_pretrained(folder)
     keys = [*SENSORS, CAMERA]
-    b = batch(keys)
-    b.pop("action")
-    policy.eval()
-    torch.manual_seed(123)
-    expected = post(policy.predict_action_chunk(pre(b)))
+    checkpoints, expected = [], []
+    for backbone, cls in [("smolvla", "OmniVLASmolVLAPolicy"), ("pi0", "OmniVLAPi0Policy")]:
+        _, policy, pre, post = make_tiny(backbone, SENSORS, assets)
+        with torch.no_grad():  # make the sensor projectors differ from the RGB one, as after training
+            for p in policy.model.sensor_projectors.parameters():
+                p.mul_(1.5)
+        folder = tmp_path / backbone
+        policy.save_pretrained(folder)
+        pre.save_pretrained(folder)
+        post.save_pretrained(folder)
+        b = batch(keys)
+        b.pop("action")
+        policy.eval()
+        torch.manual_seed(123)
+        expected.append(post(policy.predict_action_chunk(pre(b))))
+        checkpoints.append((str(folder), cls))
 
-    script = ROUND_TRIP.format(root=str(ROOT), cls=cls, folder=str(folder), keys=keys)
+    script = ROUND_TRIP.format(root=str(ROOT), checkpoints=checkpoints, keys=keys)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
-    actions = torch.tensor(json.loads(out.stdout.strip().splitlines()[-1]))
-    torch.testing.assert_close(actions, expected, rtol=1e-5, atol=1e-5)
+    lines = out.stdout.strip().splitlines()[-2:]
+    for (folder, _), line, want in zip(checkpoints, lines, expected, strict=True):
+        torch.testing.assert_close(torch.tensor(json.loads(line)), want, rtol=1e-5, atol=1e-5, msg=folder)
 
 
 def test_loading_a_folder_that_is_not_an_omnivla_policy_is_refused(tmp_path):
