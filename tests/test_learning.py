@@ -1,11 +1,11 @@
 """The CI learning test: the main job's recipe, trained here, must do its task at new placements.
 
 It trains `python train.py`'s default (preset=tiny, thermal, sensor-masked images, 100 demonstrations, a fixed
-seed) for 1200 of its 1500 steps, so that the whole CI run stays under 10 minutes, and evaluates 50 held-out
+seed) for 1200 of its 1500 steps, to shorten the CI run (its target: 10 minutes), and evaluates 50 held-out
 placements in closed loop. The bar is what no policy without the thermal image can reach: a policy that sees
 only RGB picks the right can by chance (1 / number of cans). It fails when the sensor images stop reaching the
 policy, when the masks are wrong, or when actions are denormalised wrongly (README, "Results").
-About 4 minutes on one of the 2 CPU cores.
+About 5 to 6 minutes in the suite, on one of its two workers.
 """
 
 from __future__ import annotations
