@@ -8,7 +8,8 @@
 #   python train.py -m experiment=table1_representation sensor=mmwave data.episodes_per_task=200
 # Paper scale (pretrained SmolVLA, 50K steps, GPU): add preset=paper.
 # On the MuJoCo SO-101 benchmark: add data=mujoco eval.sim=mujoco. In joint space OmniVLA depends on the training
-# seed more (thermal, 25 trials: 40-60% with 100 demonstrations, 52-76% with 200; README, "MuJoCo SO-101").
+# seed (thermal, 25 trials, seeds 0-2: 40-60% as configured, 52-88% with data.episodes_per_task=200
+# train.max_steps=3000; README, "MuJoCo SO-101, thermal").
 experiment_name: table1_representation
 data:
   tasks: ${oc.dict.keys:sensor}  # the job's sensor names its task
