@@ -167,7 +167,7 @@ def test_checkpoint_round_trip_in_a_fresh_process_gives_the_same_actions(assets,
     script = ROUND_TRIP.format(root=str(ROOT), checkpoints=checkpoints, keys=keys)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
-    lines = out.stdout.strip().splitlines()[-2:]
+    lines = out.stdout.strip().splitlines()[-len(checkpoints) :]
     for (folder, _), line, want in zip(checkpoints, lines, expected, strict=True):
         torch.testing.assert_close(torch.tensor(json.loads(line)), want, rtol=1e-5, atol=1e-5, msg=folder)
 
