@@ -13,7 +13,7 @@ first (a grasp needs the gripper within 3.5 cm of the object), and so does one t
 cannot tell apart instead of choosing one (far from every candidate, with a small spread)::
 
     python bench/learning.py --task thermal
-    python bench/learning.py --task mmwave --episodes 200 --steps 3000 -- backbone.policy.n_action_steps=5
+    python bench/learning.py --task mmwave --episodes 200 --steps 3000 -- seed=1
 
 Anything after ``--`` is passed to every job as Hydra overrides.
 """

@@ -13,6 +13,7 @@ shift: null            # mujoco only: drink | foam | towel (the paper's generali
 candidates: null       # tabletop only: null = the benchmark's 2-3 per scene; 1-3 fixes it (a diagnostic)
 prompt_refresh_s: null # e.g. 2.0: the checkpoint's prompter runs in a background thread, as on the robot
 segment_every: null    # e.g. 3: the checkpoint's segmenter runs every 3rd control step, masks held between
+n_action_steps: null   # actions of each predicted chunk run before the next is predicted; null: the checkpoint's
 
 hydra:
   run:

@@ -64,10 +64,15 @@ class OmniVLAPolicy:
         missing_sensor: MissingSensor = "error",
         prompt_refresh_s: float | None = None,
         segment_every: int = 1,
+        n_action_steps: int | None = None,
     ) -> OmniVLAPolicy:
         """The checkpoint's policy and sensor pipeline; ``prompt_refresh_s`` and ``segment_every`` set how the
-        pipeline runs on a robot (:meth:`SensorPipeline.from_config`)."""
+        pipeline runs on a robot (:meth:`SensorPipeline.from_config`); ``n_action_steps``, how many actions of
+        each predicted chunk :meth:`select_action` executes before it predicts the next (null: the
+        checkpoint's)."""
         policy, pre, post = load_policy(folder, device=device)
+        if n_action_steps is not None:
+            set_action_steps(policy, n_action_steps)
         try:
             pipeline = pipeline_of(
                 policy.config.omnivla_pipeline, prompt_refresh_s=prompt_refresh_s, segment_every=segment_every
@@ -167,6 +172,23 @@ class OmniVLAPolicy:
         with self._autocast():
             action = self.policy.select_action(batch)
         return self.postprocessor(action.float())[0].cpu().numpy()
+
+
+def set_action_steps(policy, n_action_steps: int) -> None:
+    """Execute ``n_action_steps`` actions of each chunk (1 re-plans every step, ``chunk_size`` runs the
+    whole chunk open loop): lerobot's select_action queue reads the config on reset."""
+    chunk = int(policy.config.chunk_size)
+    if (
+        isinstance(n_action_steps, bool)
+        or not isinstance(n_action_steps, int)
+        or not 1 <= n_action_steps <= chunk
+    ):
+        raise ValueError(
+            f"n_action_steps must be an integer from 1 to the checkpoint's chunk_size {chunk}, "
+            f"got {n_action_steps!r}"
+        )
+    policy.config.n_action_steps = n_action_steps
+    policy.reset()
 
 
 def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:

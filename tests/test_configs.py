@@ -125,8 +125,11 @@ def test_tiny_schedule_applies_to_the_tiny_backbone_and_a_user_override_wins(tmp
     plugin = build_plugin(BACKBONES, cfg.backbone, "backbone")
     config = plugin.make_config({}, {}, [], {}, "cpu")
     assert config.chunk_size == 6  # the user's value over the tiny schedule's 10
-    assert config.n_action_steps == cfg.backbone.tiny_policy.n_action_steps
+    assert config.n_action_steps == 6  # the tiny schedule runs each chunk whole, whatever its length
     assert config.optimizer_lr == cfg.backbone.tiny_policy.optimizer_lr
+    cfg = compose_config(["backbone.policy.n_action_steps=3", f"backbone.assets_dir={tmp_path}"])
+    config = build_plugin(BACKBONES, cfg.backbone, "backbone").make_config({}, {}, [], {}, "cpu")
+    assert (config.chunk_size, config.n_action_steps) == (cfg.backbone.tiny_policy.chunk_size, 3)
 
 
 def test_preset_tiny_trains_each_backbone_with_its_own_batch_and_a_user_batch_wins(tmp_path):

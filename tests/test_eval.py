@@ -251,6 +251,43 @@ def test_evaluate_segments_at_a_lower_rate_than_control(checkpoint, tmp_path, mo
     assert calls["outer"] >= 6 and calls["inner"] == -(-calls["outer"] // 3)
 
 
+@pytest.mark.parametrize("action_steps", [1, 2, 4])
+def test_evaluate_runs_n_action_steps_of_each_chunk(checkpoint, tmp_path, monkeypatch, action_steps):
+    """n_action_steps=k: a rollout predicts a new chunk every k control steps, whatever the checkpoint set."""
+    from omnivla.eval import evaluate as ev
+    from omnivla.inference import OmniVLAPolicy
+
+    chunks = []
+    real_load = OmniVLAPolicy.from_pretrained
+
+    def spy(*args, **kwargs):
+        policy = real_load(*args, **kwargs)
+        sample = policy.policy.model.sample_actions
+
+        def counted(*a, **k):
+            chunks.append(1)
+            return sample(*a, **k)
+
+        policy.policy.model.sample_actions = counted
+        return policy
+
+    monkeypatch.setattr(OmniVLAPolicy, "from_pretrained", spy)
+    cfg = eval_cfg(checkpoint, trials=1, max_steps=8, videos=0, n_action_steps=action_steps)
+    ev.evaluate(cfg, tmp_path)
+    steps = json.loads((tmp_path / "trials" / "thermal_000.json").read_text())["steps"]
+    assert steps == 8 and len(chunks) == -(-steps // action_steps)
+
+
+@pytest.mark.parametrize("action_steps", [0, "chunk+1", 2.5])
+def test_evaluate_rejects_n_action_steps_outside_the_chunk(checkpoint, tmp_path, action_steps):
+    from omnivla.eval import evaluate as ev
+
+    chunk = json.loads((checkpoint / "config.json").read_text())["chunk_size"]
+    action_steps = chunk + 1 if action_steps == "chunk+1" else action_steps
+    with pytest.raises(ValueError, match=f"n_action_steps must be an integer from 1 to .* {chunk}"):
+        ev.evaluate(eval_cfg(checkpoint, n_action_steps=action_steps), tmp_path)
+
+
 def test_checkpoint_given_from_home_evaluates_the_rig_it_recorded(checkpoint, tmp_path, monkeypatch):
     from lerobot.configs.policies import PreTrainedConfig
 

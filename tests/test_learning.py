@@ -18,7 +18,8 @@ from omnivla.training.entry import run
 from tests.conftest import compose_config
 
 #: the recipe's schedule (its warm-up, then the cosine decay to the last step) over 1200 steps: training seeds
-#: 0, 1 and 2 completed 78%, 90% and 90% of these trials (one thread); 1000 steps left seed 2 at 0%
+#: 0, 1 and 2 completed 94%, 100% and 96% of these trials (one thread; re-planning every 5 steps, the
+#: recipe's execution before whole chunks, 78%, 90% and 90%, and 1000 steps left seed 2 at 0%)
 STEPS = 1200
 TRIALS = 50
 EVAL_SEED = 1000  # evaluate.py's default: training placements use seeds below 1000

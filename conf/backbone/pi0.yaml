@@ -22,7 +22,7 @@ assets_dir: ${data.dir}/models
 # and optimiser presets come from the checkpoint); backbone.policy below overrides it.
 tiny_policy:
   chunk_size: 10
-  n_action_steps: 5   # re-plan every 5 steps (half a chunk), as smolvla.yaml
+  n_action_steps: null  # null: each chunk whole, then the next, as smolvla.yaml (lerobot's default)
   num_inference_steps: 4
   scheduler_warmup_steps: 100          # 100 steps of warm-up, then cosine decay to the end (as smolvla.yaml)
   scheduler_decay_steps: ${train.max_steps}

@@ -17,7 +17,11 @@ assets_dir: ${data.dir}/models
 # and optimiser presets come from the checkpoint); backbone.policy below overrides it.
 tiny_policy:
   chunk_size: 10
-  n_action_steps: 5   # re-plan every 5 steps (half a chunk): closed-loop corrections
+  # null: run each chunk whole, then predict the next (n_action_steps = chunk_size, lerobot's SmolVLA and Pi0
+  # default). Half the chunk (5) re-planned twice as often and did worse: the main job's recipe at 1200
+  # steps, seeds 0-2, 78/90/90% of 50 tabletop trials against 94/100/96%; MuJoCo thermal at 3000 steps
+  # 52-88% against 60-88% (README, "Learning at CPU scale"). evaluate.py n_action_steps=N overrides it
+  n_action_steps: null
   num_steps: 4
   # the learning rate rises linearly over the first 100 steps, then decays (cosine) to the end of training.
   # lerobot shrinks both by max_steps / decay_steps (30000 by default), which left 0 warm-up steps: training

@@ -227,6 +227,9 @@ class BackbonePlugin(ABC):
         if self.tiny is not None and not self.pretrained:
             fields.update(self.tiny_policy)
         fields.update(self.policy_overrides)
+        if "n_action_steps" in fields and fields["n_action_steps"] is None:
+            # the tiny schedule's null: run each chunk whole, however long the run's chunks are
+            fields["n_action_steps"] = fields["chunk_size"]
         for name in self.tuple_fields:
             if name in fields:
                 fields[name] = tuple(fields[name])
