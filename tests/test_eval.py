@@ -251,7 +251,7 @@ def test_evaluate_segments_at_a_lower_rate_than_control(checkpoint, tmp_path, mo
     assert calls["outer"] >= 6 and calls["inner"] == -(-calls["outer"] // 3)
 
 
-@pytest.mark.parametrize("action_steps", [1, 2, 4])
+@pytest.mark.parametrize("action_steps", [1, 3, 5])
 def test_evaluate_runs_n_action_steps_of_each_chunk(checkpoint, tmp_path, monkeypatch, action_steps):
     """n_action_steps=k: a rollout predicts a new chunk every k control steps, whatever the checkpoint set."""
     from omnivla.eval import evaluate as ev
