@@ -174,20 +174,22 @@ class OmniVLAPolicy:
         return self.postprocessor(action.float())[0].cpu().numpy()
 
 
+def check_action_steps(
+    n_action_steps: Any, chunk_size: int | None = None, key: str = "n_action_steps"
+) -> int:
+    """An integer from 1 to ``chunk_size`` (at least 1 while the chunk is not known yet: a training run's
+    ``eval.n_action_steps``, checked before the fit)."""
+    bound = f"from 1 to the checkpoint's chunk_size {chunk_size}" if chunk_size else "of at least 1"
+    whole = isinstance(n_action_steps, int) and not isinstance(n_action_steps, bool)
+    if not (whole and 1 <= n_action_steps <= (chunk_size or n_action_steps)):
+        raise ValueError(f"{key} must be an integer {bound}, got {n_action_steps!r}")
+    return n_action_steps
+
+
 def set_action_steps(policy, n_action_steps: int) -> None:
     """Execute ``n_action_steps`` actions of each chunk (1 re-plans every step, ``chunk_size`` runs the
     whole chunk open loop): lerobot's select_action queue reads the config on reset."""
-    chunk = int(policy.config.chunk_size)
-    if (
-        isinstance(n_action_steps, bool)
-        or not isinstance(n_action_steps, int)
-        or not 1 <= n_action_steps <= chunk
-    ):
-        raise ValueError(
-            f"n_action_steps must be an integer from 1 to the checkpoint's chunk_size {chunk}, "
-            f"got {n_action_steps!r}"
-        )
-    policy.config.n_action_steps = n_action_steps
+    policy.config.n_action_steps = check_action_steps(n_action_steps, int(policy.config.chunk_size))
     policy.reset()
 
 

@@ -121,6 +121,14 @@ def test_eval_evaluates_the_candidate_count_the_data_was_recorded_with_unless_to
         eval_config(mujoco, tmp_path)  # before training, as evaluate.py would after it
 
 
+@pytest.mark.parametrize("action_steps", [0, 2.5, "five"])
+def test_eval_rejects_a_bad_n_action_steps_before_training(tmp_path, action_steps):
+    bad = compose_config([f"eval={{trials:2,n_action_steps:{action_steps}}}"], tmp_path)
+    with pytest.raises(ValueError, match=r"eval.n_action_steps must be an integer of at least 1, got"):
+        eval_config(bad, tmp_path)
+    assert eval_config(compose_config(["eval={n_action_steps:3}"], tmp_path), tmp_path).n_action_steps == 3
+
+
 def test_a_training_job_with_eval_writes_the_evaluation_into_the_run(tiny_overrides, tmp_path):
     overrides = [*tiny_overrides, "train.max_steps=2", "eval={task:auto,trials:2,max_steps:3,videos:1}"]
     run(compose_config(overrides, tmp_path))

@@ -61,6 +61,10 @@ def eval_config(cfg: DictConfig, run_dir: Path) -> DictConfig:
     from omnivla.eval.evaluate import scene_options
 
     scene_options(merged, "eval.")
+    if merged.get("n_action_steps") is not None:  # its upper bound, the chunk, is checked at evaluation
+        from omnivla.inference import check_action_steps
+
+        check_action_steps(merged.n_action_steps, key="eval.n_action_steps")
     if merged.get("device") is None:
         from omnivla.training.train import policy_device
 
