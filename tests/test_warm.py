@@ -98,3 +98,30 @@ def test_other_executables_and_cold_mode_go_through_subprocess(monkeypatch):
     monkeypatch.setenv("OMNIVLA_TESTS_COLD", "1")
     proc = warm.popen([sys.executable, "-c", "pass"])
     assert isinstance(proc, subprocess.Popen) and proc.wait(timeout=120) == 0
+
+
+def test_a_command_started_while_another_is_waited_on_leaves_its_exit_status(monkeypatch):
+    """tests/test_docs.py's runner starts commands in some threads while others wait on theirs. A start polls
+    every child multiprocessing knows, and a forkserver child's exit status is 4 bytes that only one reader
+    gets: a start that read it first left the waiting thread with 255 (a documented command "failed" with no
+    error). The waiting thread's read is slowed here, so that any other read of the status comes first."""
+    import threading
+    from multiprocessing import connection, popen_forkserver
+
+    read_signed = popen_forkserver.forkserver.read_signed
+
+    def slow_read_signed(fd):
+        if threading.current_thread().name == "waiter":
+            time.sleep(0.5)
+        return read_signed(fd)
+
+    monkeypatch.setattr(popen_forkserver.forkserver, "read_signed", slow_read_signed)
+    first = warm.popen([sys.executable, "-c", "raise SystemExit(3)"])
+    assert connection.wait([first._process.sentinel], timeout=120)  # it has ended; its status is unread
+    waited: list[int] = []
+    waiter = threading.Thread(target=lambda: waited.append(first.wait(timeout=120)), name="waiter")
+    waiter.start()
+    time.sleep(0.1)  # the waiter is reading the status
+    second = warm.popen([sys.executable, "-c", "raise SystemExit(4)"])
+    waiter.join(timeout=120)
+    assert waited == [3] and second.wait(timeout=120) == 4

@@ -20,6 +20,8 @@ import atexit
 import contextlib
 import json
 import multiprocessing
+import multiprocessing.connection
+import multiprocessing.process
 import os
 import runpy
 import shutil
@@ -52,6 +54,11 @@ PIPE, DEVNULL, STDOUT = subprocess.PIPE, subprocess.DEVNULL, subprocess.STDOUT
 _context: multiprocessing.context.BaseContext | None = None
 _site_path: list[str] = []
 _context_lock = threading.Lock()
+#: `Process.start` polls every child that `multiprocessing` knows of, and a forkserver child's exit status is
+#: 4 bytes that only one reader gets: a start in one thread could read the status of a command another thread
+#: waits on, which then saw 255. Starts take this lock, and a started command leaves multiprocessing's list,
+#: so only its own `Popen` (under its own lock) reads its status.
+_start_lock = threading.Lock()
 
 
 def _forkserver() -> tuple[multiprocessing.context.BaseContext, list[str]]:
@@ -206,7 +213,10 @@ class Popen:
         self._process = context.Process(
             target=_child, args=(script, cwd, env, site_path, stdout, stderr, self._folder, start_new_session)
         )
-        self._process.start()
+        self._status_lock = threading.Lock()
+        with _start_lock:
+            self._process.start()
+            multiprocessing.process._children.discard(self._process)  # noqa: SLF001
         self.pid = self._process.pid
         self.stdout = self._reader("stdout") if stdout == PIPE else None
         self.stderr = self._reader("stderr") if stderr == PIPE else None
@@ -217,12 +227,13 @@ class Popen:
         return open(path, "r" if self._text else "rb")  # noqa: SIM115  (closed with the process)
 
     def poll(self) -> int | None:
-        if self.returncode is None and self._process.exitcode is not None:
-            self.returncode = self._process.exitcode
+        with self._status_lock:
+            if self.returncode is None and self._process.exitcode is not None:
+                self.returncode = self._process.exitcode
         return self.returncode
 
     def wait(self, timeout: float | None = None) -> int:
-        self._process.join(timeout)
+        multiprocessing.connection.wait([self._process.sentinel], timeout)
         if self.poll() is None:
             raise subprocess.TimeoutExpired(self.args, timeout)
         return self.returncode
