@@ -313,6 +313,36 @@ def test_masked_flow_loss_ignores_padded_steps_and_counts_real_ones():
     assert masked_flow_loss(losses[:1], all_pad, "none")[0].item() == 0.0  # no real step: no NaN
 
 
+def _last_text_layer(policy):
+    layers = policy.model.vlm_with_expert.get_vlm_model().text_model.layers
+    return layers[len(layers) - 1]
+
+
+def test_tiny_smolvla_trains_the_key_values_its_expert_reads_a_pretrained_start_keeps_them(assets, tmp_path):
+    """lerobot freezes SmolVLA's last VLM layer; its expert still reads the prefix through that layer's
+    key/value projections, so a random (tiny) VLM trains those and only those of the layer."""
+    _, policy, pre, _ = make_tiny("smolvla", [THERMAL], assets)
+    last = _last_text_layer(policy)
+    policy.train()
+    policy.forward(pre(batch([THERMAL, CAMERA])))[0].backward()
+    for name in ("input_layernorm", "self_attn.k_proj", "self_attn.v_proj"):
+        weight = last.get_submodule(name).weight
+        assert weight.requires_grad and weight.grad is not None and weight.grad.abs().sum() > 0, name
+    for name in ("self_attn.q_proj", "self_attn.o_proj", "mlp.down_proj", "post_attention_layernorm"):
+        assert not last.get_submodule(name).weight.requires_grad, name  # output unused: lerobot's freezing
+
+    _, kept, _, _ = make_tiny("smolvla", [THERMAL], assets, train_last_vlm_kv=False)
+    assert not _last_text_layer(kept).self_attn.k_proj.weight.requires_grad  # lerobot's own freezing
+
+    _save_rgb_checkpoint("smolvla", assets, tmp_path / "base")
+    config, pretrained = _from_pretrained("smolvla", tmp_path / "base", [THERMAL], assets)
+    assert not config.train_last_vlm_kv
+    assert not _last_text_layer(pretrained).self_attn.k_proj.weight.requires_grad
+    extra = {"policy": {"train_last_vlm_kv": True}}  # the README's override for pretrained weights
+    _, opted_in = _from_pretrained("smolvla", tmp_path / "base", [THERMAL], assets, extra)
+    assert _last_text_layer(opted_in).self_attn.k_proj.weight.requires_grad
+
+
 def test_smolvla_report_says_which_llm_weights_lerobot_keeps_frozen(assets):
     from omnivla.backbones.base import format_parameter_report
 

@@ -100,6 +100,7 @@ DOCUMENTED_POLICY_OVERRIDES = {
     "smolvla": {
         "freeze_vision_encoder": ("false", False),
         "train_expert_only": ("true", True),
+        "train_last_vlm_kv": ("true", True),
         "compile_model": ("true", True),
     },
     "pi0": {

@@ -18,8 +18,9 @@ from omnivla.training.entry import run
 from tests.conftest import compose_config
 
 #: the recipe's schedule (its warm-up, then the cosine decay to the last step) over 1200 steps: training seeds
-#: 0, 1 and 2 completed 94%, 100% and 96% of these trials (one thread; re-planning every 5 steps, the
-#: recipe's execution before whole chunks, 78%, 90% and 90%, and 1000 steps left seed 2 at 0%)
+#: 0, 1 and 2 completed 74%, 64% and 100% of these trials (one thread; seed 0's stage 1 94%); with the
+#: expert's key/values frozen (backbone.policy.train_last_vlm_kv=false) 94%, 100% and 96%, and re-planning
+#: every 5 steps as well 78%, 90% and 90% (1000 steps left seed 2 at 0%)
 STEPS = 1200
 TRIALS = 50
 EVAL_SEED = 1000  # evaluate.py's default: training placements use seeds below 1000

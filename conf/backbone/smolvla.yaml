@@ -18,9 +18,10 @@ assets_dir: ${data.dir}/models
 tiny_policy:
   chunk_size: 10
   # null: run each chunk whole, then predict the next (n_action_steps = chunk_size, lerobot's SmolVLA and Pi0
-  # default). Half the chunk (5) re-planned twice as often and did worse: the main job's recipe at 1200
-  # steps, seeds 0-2, 78/90/90% of 50 tabletop trials against 94/100/96%; MuJoCo thermal at 3000 steps
-  # 52-88% against 60-88% (README, "Learning at CPU scale"). evaluate.py n_action_steps=N overrides it
+  # default). Half the chunk (5) re-planned twice as often and did worse (train_last_vlm_kv=false): the main
+  # job's recipe at 1200 steps, seeds 0-2, 78/90/90% of 50 tabletop trials against 94/100/96%; MuJoCo thermal
+  # at 3000 steps 52-88% against 60-88% (README, "Learning at CPU scale"). evaluate.py n_action_steps=N
+  # overrides it
   n_action_steps: null
   num_steps: 4
   # the learning rate rises linearly over the first 100 steps, then decays (cosine) to the end of training.
@@ -44,7 +45,9 @@ lora:
 # SmolVLAConfig fields to set; null keeps the checkpoint's, the tiny schedule's or lerobot's value. Any other
 # field takes a +, e.g. +backbone.policy.optimizer_weight_decay=0.
 # A tiny random vision encoder trains (frozen random features cannot be taught where an object is); a
-# pretrained one is frozen as in the paper. freeze_vision_encoder=true|false decides either way.
+# pretrained one is frozen as in the paper. freeze_vision_encoder=true|false decides either way. So do the
+# key/value projections of the VLM's last layer, which lerobot freezes and the action expert reads
+# (train_last_vlm_kv: trained for the tiny VLM, frozen for a pretrained one).
 policy:
   chunk_size: null
   n_action_steps: null
@@ -52,5 +55,6 @@ policy:
   optimizer_lr: null
   freeze_vision_encoder: null
   train_expert_only: null
+  train_last_vlm_kv: null
   train_state_proj: null
   compile_model: null

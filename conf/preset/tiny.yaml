@@ -1,8 +1,8 @@
 # @package _global_
 # A policy that learns a tabletop task on a laptop CPU: the tiny random backbone (trainable encoder, sin-cos
-# position code, learning rate 4e-3 after a 100-step warm-up), 1500 steps of batch 32 (Pi0: 64), planar shift
-# augmentation, x/y state dropout (README, "Learning at CPU scale"). Tests use preset=smoke;
-# tests/test_learning.py trains this preset for 1200 of its 1500 steps.
+# position code, SmolVLA's last-layer key/values trained, learning rate 4e-3 after a 100-step warm-up), 1500
+# steps of batch 32 (Pi0: 64), planar shift augmentation, x/y state dropout (README, "Learning at CPU scale").
+# Tests use preset=smoke; tests/test_learning.py trains this preset for 1200 of its 1500 steps.
 data:
   # all 100 demonstrations train, as in the paper (closed-loop evaluation at new placements is the measure);
   # on the earlier recipe (3000 steps at 1e-3, 6-pixel shift), 80 (val_fraction 0.2) gave 60% where 100 gave 76%

@@ -71,6 +71,7 @@ RUN_FIELDS = frozenset(
         # the paper's freezing applies unless the run's own policy overrides say otherwise
         "freeze_vision_encoder",
         "train_expert_only",
+        "train_last_vlm_kv",
     }
 )
 

@@ -59,8 +59,10 @@ class SmolVLABackbone(BackbonePlugin):
                 "tiny_vlm": dict(self.tiny),
                 "resize_imgs_with_padding": (spec.image_size, spec.image_size),
                 "num_vlm_layers": spec.text_layers,
-                # random weights: the paper freezes a *pretrained* encoder; a random one must learn
+                # random weights: the paper freezes a *pretrained* encoder; a random one must learn, and so
+                # must the random key/values of the VLM's last layer that the action expert reads
                 "freeze_vision_encoder": False,
+                "train_last_vlm_kv": True,
             }
         # a real SmolVLM, new action expert
         vlm = resolve_pretrained(self.vlm_model_name or DEFAULT_VLM, "SmolVLM")

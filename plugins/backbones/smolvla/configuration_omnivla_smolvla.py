@@ -29,6 +29,11 @@ class OmniVLASmolVLAConfig(SmolVLAConfig):
     # The paper freezes only the vision encoder; lerobot's SmolVLA default freezes the whole VLM.
     freeze_vision_encoder: bool = True
     train_expert_only: bool = False
+    # lerobot's SmolVLA freezes the VLM's last layer (its output feeds nothing: a DDP workaround), yet that
+    # layer's key/value projections, after its input norm, are what the action expert's last layer reads of
+    # the images and the language. True trains those three: a random VLM's (the tiny one) must learn, as its
+    # encoder does; a pretrained VLM keeps lerobot's freezing (False).
+    train_last_vlm_kv: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()

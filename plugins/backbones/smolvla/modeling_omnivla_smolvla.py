@@ -77,6 +77,24 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
         return self.prepend_image_tokens(embs, pad_masks, rest)
 
 
+def train_key_values_the_expert_reads(vlm_with_expert) -> list[str]:
+    """Make trainable the key/value projections (and their input norm) of each frozen VLM layer that an
+    action-expert layer attends to; their names. lerobot freezes the VLM's last layer whole because its
+    output feeds nothing, but the expert's layer beside it still reads the prefix through those projections:
+    frozen random ones (a tiny VLM's: 64 wide, 32 of keys) hand the expert a fixed random view of the image
+    tokens. Only what gets a gradient is unfrozen, so DDP still finds no unused parameter."""
+    text_model = vlm_with_expert.get_vlm_model().text_model
+    layers = vlm_with_expert.get_model_layers([text_model, vlm_with_expert.lm_expert])
+    names = []
+    for index, (layer, expert_layer) in enumerate(zip(*layers, strict=True)):
+        if expert_layer is None or layer.self_attn.k_proj.weight.requires_grad:
+            continue
+        for name in ("input_layernorm", "self_attn.k_proj", "self_attn.v_proj"):
+            layer.get_submodule(name).requires_grad_(True)
+            names.append(f"text_model.layers.{index}.{name}")
+    return names
+
+
 class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
     """lerobot SmolVLAPolicy with per-sensor projectors; loads and saves like any lerobot policy."""
 
@@ -102,6 +120,8 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
         if config.tiny_vlm is not None:  # random weights: give the encoder a spatial code (tiny_init)
             vision = self.model.vlm_with_expert.get_vlm_model().vision_model
             init_position_embedding(vision.embeddings.position_embedding)
+        if config.train_last_vlm_kv and not config.train_expert_only:
+            train_key_values_the_expert_reads(self.model.vlm_with_expert)
         self.reset()
 
     @classmethod
@@ -126,10 +146,15 @@ class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
             for n, p in self.model.vlm_with_expert.vlm.named_parameters()
             if "text_model" in n and not p.requires_grad
         )
+        key_values = (
+            "its key/value projections train (train_last_vlm_kv)"
+            if self.config.train_last_vlm_kv
+            else "its key/value projections included"
+        )
         return [
             f"language model: {frozen:,} parameters stay frozen with train_expert_only=false: lerobot's "
-            "SmolVLA freezes the VLM's last layer (its key/value projections included), final norm and "
-            "lm_head (its DDP workaround); the paper trains the whole LLM"
+            f"SmolVLA freezes the VLM's last layer ({key_values}), final norm and lm_head (its DDP "
+            "workaround); the paper trains the whole LLM"
         ]
 
     def prepare_images(self, batch):
