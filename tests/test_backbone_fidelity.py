@@ -314,8 +314,7 @@ def test_masked_flow_loss_ignores_padded_steps_and_counts_real_ones():
 
 
 def _last_text_layer(policy):
-    layers = policy.model.vlm_with_expert.get_vlm_model().text_model.layers
-    return layers[len(layers) - 1]
+    return policy.model.vlm_with_expert.get_vlm_model().text_model.layers[-1]
 
 
 def test_tiny_smolvla_trains_the_key_values_its_expert_reads_a_pretrained_start_keeps_them(assets, tmp_path):

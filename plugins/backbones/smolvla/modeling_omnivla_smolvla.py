@@ -77,22 +77,19 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
         return self.prepend_image_tokens(embs, pad_masks, rest)
 
 
-def train_key_values_the_expert_reads(vlm_with_expert) -> list[str]:
+def train_key_values_the_expert_reads(vlm_with_expert) -> None:
     """Make trainable the key/value projections (and their input norm) of each frozen VLM layer that an
-    action-expert layer attends to; their names. lerobot freezes the VLM's last layer whole because its
+    action-expert layer attends to. lerobot freezes the VLM's last layer whole because its
     output feeds nothing, but the expert's layer beside it still reads the prefix through those projections:
     frozen random ones (a tiny VLM's: 64 wide, 32 of keys) hand the expert a fixed random view of the image
     tokens. Only what gets a gradient is unfrozen, so DDP still finds no unused parameter."""
     text_model = vlm_with_expert.get_vlm_model().text_model
     layers = vlm_with_expert.get_model_layers([text_model, vlm_with_expert.lm_expert])
-    names = []
-    for index, (layer, expert_layer) in enumerate(zip(*layers, strict=True)):
+    for layer, expert_layer in zip(*layers, strict=True):
         if expert_layer is None or layer.self_attn.k_proj.weight.requires_grad:
             continue
-        for name in ("input_layernorm", "self_attn.k_proj", "self_attn.v_proj"):
-            layer.get_submodule(name).requires_grad_(True)
-            names.append(f"text_model.layers.{index}.{name}")
-    return names
+        for module in (layer.input_layernorm, layer.self_attn.k_proj, layer.self_attn.v_proj):
+            module.requires_grad_(True)
 
 
 class OmniVLASmolVLAPolicy(SensorProjectorPolicy, SmolVLAPolicy):
