@@ -12,6 +12,9 @@ duration_s: 8
 rate_hz: 10            # the control rate (the checkpoint's training data rate)
 max_age_s: 0.5         # a sensor stream older than this stops the arm
 max_missed: 5          # deadline misses in a row that stop the arm
+# actions of each predicted chunk run before the next takes over (the next is computed meanwhile);
+# null: the checkpoint's, as evaluate.py runs it (the tiny recipe's: the whole chunk)
+n_action_steps: null
 max_step: [5.0, 5.0, 5.0, 5.0, 5.0, 20.0]   # the largest change per tick: degrees per joint, gripper percent
 limits: null           # {low: [...], high: [...]}; null: the SO-101's joint ranges (omnivla.sim.mujoco.so101)
 segment_every: 3       # the segmenter runs every 3rd chunk request, masks held between

@@ -12,7 +12,12 @@ stops the loop:
 
 A chunk computed from the observation of tick t arrives d ticks later; its first d actions are then in the
 past and are skipped (as lerobot's asynchronous client drops actions older than the latest executed one), and
-the rest replace the queue. With real-time chunking (``policy.rtc_enabled``, lerobot's RTC) the policy is
+the rest replace the queue. With ``n_action_steps`` (deploy.py passes the checkpoint's, as evaluation executes
+it) each chunk runs that many actions before the next takes over: the next one starts computing as many
+ticks before that switch as the last computation took, and waits for it if it arrives early, so the arm
+executes chunks as the policy was evaluated (whole chunks by default) without pausing for the policy.
+Without it the next chunk starts at ``replan_at`` actions left and takes over on arrival (lerobot's
+asynchronous client). With real-time chunking (``policy.rtc_enabled``, lerobot's RTC) the policy is
 also given the not yet executed rest of the current chunk (normalised) and the expected delay, so the new
 chunk continues it instead of jumping.
 
@@ -87,12 +92,18 @@ class ControlLoop:
         max_age_s: float = 0.5,
         max_missed: int = 5,
         replan_at: int | None = None,
+        n_action_steps: int | None = None,
     ) -> None:
-        """``replan_at``: actions left in the chunk when the next one starts computing (default: half the
-        chunk, as lerobot's asynchronous inference's threshold)."""
+        """``n_action_steps``: actions of each chunk executed before the next one takes over (at most the
+        chunk). Without it, ``replan_at``: actions left in the chunk when the next one starts computing
+        (default: half the chunk, as lerobot's asynchronous inference's threshold)."""
+        if n_action_steps is not None and n_action_steps < 1:
+            raise ValueError(f"n_action_steps must be at least 1, got {n_action_steps}")
         self.policy, self.robot, self.limits = policy, robot, limits
         self.period = 1.0 / float(rate_hz)
         self.max_age_s, self.max_missed, self.replan_at = max_age_s, max_missed, replan_at
+        self.n_action_steps = n_action_steps
+        self._switch_in = 0  # actions of the current chunk still to execute before the next takes over
         self._queue: list[np.ndarray] = []
         self._original: list[np.ndarray] | None = None  # the queue's actions, normalised (RTC's leftover)
         self._executed = 0
@@ -153,8 +164,10 @@ class ControlLoop:
             if self._error is not None:
                 report.stopped = f"policy failed: {self._error!r}"
                 break
-            if len(self._queue) <= replan_at and self._worker is None:
+            if self._worker is None and self._next_is_due(replan_at):
                 self._start_inference(observation, report)
+            if self._may_take_over():
+                self._take_chunk(report)
             if not self._queue:  # nothing left: wait for the chunk being computed
                 self._worker.join()
                 self._take_chunk(report)
@@ -169,7 +182,8 @@ class ControlLoop:
             if self._original:
                 self._original.pop(0)
             self._executed += 1
-            if self._worker is not None and not self._worker.is_alive() and self._next is not None:
+            self._switch_in -= 1
+            if self._may_take_over():
                 self._take_chunk(report)
             if not np.isfinite(action).all():
                 report.stopped = "non-finite action"
@@ -207,8 +221,21 @@ class ControlLoop:
             self._queue = list(chunk[delay:])
             self._original = None if original is None else list(original[delay:])
             report.delays.append(delay)
+            self._switch_in = min(self.n_action_steps or len(chunk), len(chunk)) - delay
         self._next, self._worker = None, None
         report.chunks += 1
+
+    def _next_is_due(self, replan_at: int) -> bool:
+        """Time to start computing the next chunk: as many ticks before the switch as the last computation
+        took (``n_action_steps``), or at ``replan_at`` actions left."""
+        if self.n_action_steps is None:
+            return len(self._queue) <= replan_at
+        return self._switch_in <= max(1, math.ceil(self._latency_s / self.period))
+
+    def _may_take_over(self) -> bool:
+        """The next chunk has arrived, and the current one has run its ``n_action_steps`` (or it has none)."""
+        arrived = self._worker is not None and not self._worker.is_alive() and self._next is not None
+        return arrived and (self.n_action_steps is None or self._switch_in <= 0)
 
     def _observe(self, task: str, report: LoopReport) -> dict[str, Any]:
         start = time.monotonic()

@@ -124,6 +124,40 @@ def test_a_late_chunk_skips_the_actions_whose_time_passed(rtc):
     assert all(b > a for a, b in zip(sent, sent[1:], strict=False))  # time never runs backwards
 
 
+def executed_per_chunk(robot: FakeRobot) -> dict[int, list[int]]:
+    """CountingPolicy's actions as sent, grouped by the call that computed them: {call: [index, ...]}."""
+    per_chunk: dict[int, list[int]] = {}
+    for _, action in robot.sent:
+        call, index = divmod(int(round(float(action[0]))), 100)
+        per_chunk.setdefault(call, []).append(index)
+    return per_chunk
+
+
+def test_with_n_action_steps_each_chunk_runs_to_its_end_while_the_next_is_computed():
+    """Whole chunks (n_action_steps = the chunk, as evaluation runs the tiny recipe): every chunk but the
+    last is executed from the first action not yet in the past to its last, none cut short by the next."""
+    policy, robot = CountingPolicy(rtc=False, seconds=0.075), FakeRobot()
+    report = ControlLoop(policy, robot, WIDE, rate_hz=20, n_action_steps=8).run("t", ticks=20)
+    assert report.stopped is None and report.ticks == 20
+    per_chunk = executed_per_chunk(robot)
+    assert per_chunk[0] == list(range(8))  # the first chunk, computed before the arm moved, runs whole
+    assert len(report.delays) >= 3
+    for call, delay in list(enumerate(report.delays))[1:-1]:
+        # delay >= 1: the arm executed the previous chunk's last actions while this one was computed
+        assert delay >= 1 and per_chunk[call] == list(range(delay, 8)), (call, delay, per_chunk)
+
+
+def test_with_n_action_steps_the_next_chunk_takes_over_after_that_many_actions():
+    policy, robot = CountingPolicy(rtc=False, seconds=0.02), FakeRobot()
+    report = ControlLoop(policy, robot, WIDE, rate_hz=10, n_action_steps=4).run("t", ticks=16)
+    per_chunk = executed_per_chunk(robot)
+    assert report.stopped is None and per_chunk[0] == [0, 1, 2, 3]
+    for call, delay in list(enumerate(report.delays))[1:-1]:
+        assert per_chunk[call] == list(range(delay, 4)), (call, delay, per_chunk)
+    with pytest.raises(ValueError, match="n_action_steps must be at least 1, got 0"):
+        ControlLoop(policy, robot, WIDE, n_action_steps=0)
+
+
 def test_real_time_chunking_gets_the_rest_of_the_current_chunk_and_the_delay():
     policy, robot = CountingPolicy(rtc=True), FakeRobot()
     report = ControlLoop(policy, robot, WIDE, rate_hz=20).run("t", ticks=30)

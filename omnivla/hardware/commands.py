@@ -93,6 +93,7 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         device=cfg.get("device"),
         prompt_refresh_s=cfg.get("prompt_refresh_s"),
         segment_every=int(cfg.get("segment_every") or 1),
+        n_action_steps=cfg.get("n_action_steps"),
     )
     rtc = cfg.get("rtc") or {}
     if rtc.get("enabled"):
@@ -116,6 +117,7 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         rate_hz=float(cfg.rate_hz),
         max_age_s=float(cfg.max_age_s),
         max_missed=int(cfg.max_missed),
+        n_action_steps=int(policy.policy.config.n_action_steps),
     )
     arm.connect()
     try:
@@ -123,7 +125,7 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         if not task:
             raise ValueError('task: the instruction the policy follows, e.g. task="pick up the cold can"')
         report = loop.run(str(task), ticks=int(round(float(cfg.duration_s) * float(cfg.rate_hz))))
-        result = summary(report, float(cfg.rate_hz)) | {"task": task}
+        result = summary(report, float(cfg.rate_hz)) | {"task": task, "n_action_steps": loop.n_action_steps}
         if hasattr(arm.robot, "outcome"):
             result["outcome"] = arm.robot.outcome()
     finally:

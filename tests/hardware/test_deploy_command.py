@@ -64,6 +64,17 @@ def test_the_checkpoint_drives_the_simulated_arm_within_the_limits(mujoco_policy
     assert np.all(np.abs(np.diff(actions, axis=0)) <= np.asarray(cfg.max_step) + 1e-4)
 
 
+def test_deploy_runs_the_checkpoints_n_action_steps_unless_told_and_names_a_bad_one(mujoco_policy, tmp_path):
+    config = json.loads((mujoco_policy / "config.json").read_text())
+    ran = deploy_command(deploy_cfg(mujoco_policy, "duration_s=0.5"), tmp_path)
+    assert ran["n_action_steps"] == config["n_action_steps"] and ran["stopped"] is None
+    ran = deploy_command(deploy_cfg(mujoco_policy, "duration_s=0.5", "n_action_steps=1"), tmp_path)
+    assert ran["n_action_steps"] == 1 and ran["stopped"] is None
+    too_many = config["chunk_size"] + 1
+    with pytest.raises(ValueError, match=rf"n_action_steps must be an integer from 1 to .* got {too_many}"):
+        deploy_command(deploy_cfg(mujoco_policy, f"n_action_steps={too_many}"), tmp_path)
+
+
 def test_real_time_chunking_on_the_simulated_arm(mujoco_policy, sent, tmp_path):
     result = deploy_command(deploy_cfg(mujoco_policy, "rtc.enabled=true", "duration_s=1.5"), tmp_path)
     assert result["rtc"] and result["stopped"] is None and result["ticks"] == 15 and result["chunks"] >= 2
