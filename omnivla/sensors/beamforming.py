@@ -98,7 +98,10 @@ def rescaled_if_overflowed(
 def power_to_db(power: np.ndarray, floor_db: float) -> np.ndarray:
     """10 log10(power), never below ``floor_db`` (so silence and zeros give a finite floor, not -inf)."""
     floor = 10.0 ** (floor_db / 10.0)
-    return (10.0 * np.log10(np.maximum(power, floor))).astype(np.float32)
+    # the floor is applied in dB as well: float32 powers round 10^(floor/10) so that its log can land just
+    # below the floor (-120.00001 for -120)
+    values = (10.0 * np.log10(np.maximum(power, floor))).astype(np.float32)
+    return np.maximum(values, np.float32(floor_db))
 
 
 def _as_positions(positions: np.ndarray) -> np.ndarray:
@@ -277,7 +280,8 @@ def db(power, floor_db: float):
     if _is_torch(power):
         import torch
 
-        return 10.0 * torch.log10(torch.clamp(power, min=10.0 ** (floor_db / 10.0))).float()
+        values = 10.0 * torch.log10(torch.clamp(power, min=10.0 ** (floor_db / 10.0))).float()
+        return torch.clamp(values, min=floor_db)
     return power_to_db(power, floor_db)
 
 

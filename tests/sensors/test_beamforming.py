@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from omnivla.sensors.beamforming import (
     broadband_steering,
+    db,
     narrowband_map,
     srp_power,
     steering_matrix,
@@ -139,3 +141,17 @@ def test_csm_numpy_and_torch_agree() -> None:
     a = 10 * np.log10(bf.power(csm_features(spec, phat=True)))
     b = 10 * torch.log10(bf.power(csm_features(torch.as_tensor(spec), phat=True))).numpy()
     assert a.shape == (3, 2048) and np.abs(a - b).max() < 0.01
+
+
+@pytest.mark.parametrize("floor_db", [-120.0, -100.0, -60.0, -37.5])
+def test_db_is_never_below_its_floor_in_float32_or_torch(floor_db) -> None:
+    """10^(floor/10) rounded to float32 has a log just below the floor (-120.00001 for -120): the floor
+    holds exactly, for zero and tiny powers, in NumPy float32 and float64 and in torch."""
+    import torch
+
+    power = np.array([0.0, 1e-30, 10.0 ** (floor_db / 10.0), 1.0])
+    for values in (db(power.astype(np.float32), floor_db), db(power, floor_db)):
+        assert values.dtype == np.float32 and values.min() == np.float32(floor_db)
+        assert values[-1] == 0.0
+    values = db(torch.as_tensor(power, dtype=torch.float32), floor_db)
+    assert values.min().item() == np.float32(floor_db) and values[-1].item() == 0.0
