@@ -63,6 +63,21 @@ def test_rgb_policy_equals_vanilla_lerobot_smolvla(assets):
     )
 
 
+def test_flow_matching_times_are_lerobots_unless_the_config_sets_the_beta(assets):
+    _, ours, _, _ = make_tiny("smolvla", [], assets)
+    torch.manual_seed(0)
+    default = ours.model.sample_time(4096, "cpu")
+    torch.manual_seed(0)
+    torch.testing.assert_close(default, VLAFlowMatching.sample_time(ours.model, 4096, "cpu"), rtol=0, atol=0)
+    _, shifted, _, _ = make_tiny(
+        "smolvla", [], assets, time_sampling_beta_alpha=1.0, time_sampling_beta_beta=3.0
+    )
+    t = (shifted.model.sample_time(40_000, "cpu") - 0.001) / 0.999  # back to the Beta's own [0, 1]
+    # Beta(1, 3): mean 1 / (1 + 3); P(t < 1/2) = 1 - (1 - 1/2)^3
+    assert abs(t.mean().item() - 0.25) < 0.005
+    assert abs((t < 0.5).float().mean().item() - 0.875) < 0.005
+
+
 def _pi0_loss(policy, b):
     torch.manual_seed(0)
     return policy.forward(dict(b))[0].item()

@@ -34,6 +34,10 @@ class OmniVLASmolVLAConfig(SmolVLAConfig):
     # the images and the language. True trains those three: a random VLM's (the tiny one) must learn, as its
     # encoder does; a pretrained VLM keeps lerobot's freezing (False).
     train_last_vlm_kv: bool = False
+    # Flow-matching times t ~ Beta(alpha, beta) * 0.999 + 0.001 (t = 1: noise, 0: actions). lerobot's SmolVLA
+    # hard-codes Beta(1.5, 1.0); its Pi0 config names the same two fields, which set them here.
+    time_sampling_beta_alpha: float = 1.5
+    time_sampling_beta_beta: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()

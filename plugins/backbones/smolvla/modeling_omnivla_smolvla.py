@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import torch
 from lerobot.configs.policies import PreTrainedConfig
+from lerobot.policies.common.flow_matching import sample_time_beta
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
 
@@ -29,6 +30,11 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
     @property
     def rgb_projector(self) -> torch.nn.Module:
         return self.vlm_with_expert.get_vlm_model().connector
+
+    def sample_time(self, bsize, device):
+        """lerobot's time sampling, with the Beta's parameters from the config (Pi0's fields)."""
+        alpha, beta = self.config.time_sampling_beta_alpha, self.config.time_sampling_beta_beta
+        return sample_time_beta(bsize, device, alpha=alpha, beta=beta, scale=0.999, offset=0.001)
 
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
         return self.projector_for(image_key)(self._encode([image])[0])
