@@ -39,11 +39,11 @@ def test_scenes_draw_two_blobs_apart_and_the_goal_the_target_names(target):
 
 def test_landing_tells_choosing_from_averaging():
     pos = torch.tensor([[[-0.5, 0.0], [0.5, 0.0]]])  # one scene, blobs 1 apart
-    choosing = torch.tensor([[[-0.5, 0.0]], [[0.5, 0.0]]])  # two samples, one on each blob
+    choosing = torch.tensor([[[-0.5, 0.0]], [[-0.5, 0.0]], [[0.5, 0.0]]])  # samples on blob 0, 0, then 1
     got = mixture.landing(choosing, pos)
-    assert got["landed"] == 1 and got["to_nearest"] == 0 and got["samples_disagree"] == 0.5
-    assert got["to_midpoint"] == pytest.approx(0.5) and got["blob0"] == 0.5
-    averaging = torch.zeros(2, 1, 2)  # both at the midpoint
+    assert got["landed"] == 1 and got["to_nearest"] == 0 and got["to_midpoint"] == pytest.approx(0.5)
+    assert got["samples_disagree"] == pytest.approx(1 / 3) and got["blob0"] == pytest.approx(2 / 3)
+    averaging = torch.zeros(3, 1, 2)  # all at the midpoint
     got = mixture.landing(averaging, pos)
     assert got["landed"] == 0 and got["to_nearest"] == pytest.approx(0.5) and got["to_midpoint"] == 0
 
