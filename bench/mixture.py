@@ -48,26 +48,19 @@ def scenes(n: int, target: str, generator: torch.Generator, size: int = 64):
         colour = torch.tensor(MARKED if target == "marked" and k == 0 else DRAWN)[None, :, None, None]
         images = torch.where(inside[:, None], colour, images)
     if target == "mean":
-        goal = pos.mean(dim=1)
-    else:
-        pick = (
-            torch.randint(0, 2, (n,), generator=generator)
-            if target == "choice"
-            else torch.zeros(n, dtype=int)
-        )
-        goal = pos[torch.arange(n), pick]
-    return images, pos, goal
+        return images, pos, pos.mean(dim=1)
+    pick = torch.randint(0, 2, (n,), generator=generator) if target == "choice" else torch.zeros(n, dtype=int)
+    return images, pos, pos[torch.arange(n), pick]
 
 
 def landing(ends: torch.Tensor, pos: torch.Tensor) -> dict[str, float]:
     """``ends`` (samples, n, 2) against blob centres ``pos`` (n, 2, 2): the fraction within ``LANDED`` of a
     blob, median distances to the nearest blob and to the midpoint, the fraction of samples whose nearest
     blob differs from the first sample's, and the fraction whose nearest blob is blob 0."""
-    to_blobs = (ends[:, :, None] - pos[None]).norm(dim=-1)  # (samples, n, 2)
-    nearest = to_blobs.argmin(dim=-1)
+    to_nearest, nearest = (ends[:, :, None] - pos[None]).norm(dim=-1).min(dim=-1)  # (samples, n) each
     return {
-        "landed": float((to_blobs.min(dim=-1).values < LANDED).float().mean()),
-        "to_nearest": float(to_blobs.min(dim=-1).values.median()),
+        "landed": float((to_nearest < LANDED).float().mean()),
+        "to_nearest": float(to_nearest.median()),
         "to_midpoint": float((ends - pos.mean(dim=1)[None]).norm(dim=-1).median()),
         "samples_disagree": float((nearest != nearest[:1]).float().mean()),
         "blob0": float((nearest == 0).float().mean()),
