@@ -78,6 +78,71 @@ def test_flow_matching_times_are_lerobots_unless_the_config_sets_the_beta(assets
     assert abs((t < 0.5).float().mean().item() - 0.875) < 0.005
 
 
+def _flow_inputs(policy, b):
+    images, masks = policy.prepare_images(b)
+    lang = (b["observation.language.tokens"], b["observation.language.attention_mask"])
+    return images, masks, *lang, policy.prepare_state(b), policy.prepare_action(b)
+
+
+def test_noise_copies_share_one_prefix_and_average_lerobots_loss_over_the_repeated_batch(assets):
+    """k noisy copies per sample, read from one prefix cache, give exactly lerobot's joint forward on the
+    batch repeated k times (sample by sample, copies contiguous), and the same gradients to the encoder."""
+    copies, bsize = 3, 2
+    _, policy, pre, _ = make_tiny("smolvla", [THERMAL], assets, noise_samples_per_observation=copies)
+    b = pre(batch([THERMAL, CAMERA], batch_size=bsize))
+    images, masks, tokens, token_masks, state, actions = _flow_inputs(policy, b)
+    g = torch.Generator().manual_seed(1)
+    noise = torch.randn(bsize * copies, *actions.shape[1:], generator=g)
+    time = torch.rand(bsize * copies, generator=g)
+    ours = policy.model.forward(images, masks, tokens, token_masks, state, actions, noise, time)
+    assert ours.shape == actions.shape  # one loss per sample: lerobot's padding masks apply unchanged
+
+    def repeat(x):
+        return x.repeat_interleave(copies, dim=0)
+
+    reference = VLAFlowMatching.forward(
+        policy.model,
+        [repeat(i) for i in images],
+        [repeat(m) for m in masks],
+        repeat(tokens),
+        repeat(token_masks),
+        repeat(state),
+        repeat(actions),
+        noise,
+        time,
+    )
+    expected = reference.view(bsize, copies, *reference.shape[1:]).mean(dim=1)
+    torch.testing.assert_close(ours, expected, rtol=1e-5, atol=1e-6)
+
+    encoder = policy.model.vlm_with_expert.get_vlm_model().vision_model.embeddings.patch_embedding.weight
+    projector = next(policy.model.projector_for(THERMAL).parameters())
+    grads = []
+    for loss in (ours, expected):
+        policy.zero_grad(set_to_none=True)
+        loss.mean().backward(retain_graph=True)
+        grads.append([encoder.grad, projector.grad])
+    for got, want in zip(*grads, strict=True):
+        assert got is not None and want.abs().sum() > 0, "the images get no gradient through the cache"
+        torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-7)
+
+    b["action_is_pad"] = torch.zeros(bsize, CHUNK, dtype=torch.bool)  # the policy's loss reads its masks
+    b["action_is_pad"][:, 3:] = True
+    loss, _ = policy.forward(dict(b))
+    assert torch.isfinite(loss)
+
+
+@pytest.mark.parametrize(
+    ("fields", "named"),
+    [
+        ({"noise_samples_per_observation": 0}, "noise_samples_per_observation"),
+        ({"noise_samples_per_observation": 2, "use_cache": False}, "use_cache"),
+    ],
+)
+def test_noise_copies_refuse_a_setting_they_cannot_run(fields, named, assets):
+    with pytest.raises(ValueError, match=named):
+        make_tiny("smolvla", [], assets, **fields)
+
+
 def _pi0_loss(policy, b):
     torch.manual_seed(0)
     return policy.forward(dict(b))[0].item()

@@ -38,8 +38,21 @@ class OmniVLASmolVLAConfig(SmolVLAConfig):
     # hard-codes Beta(1.5, 1.0); its Pi0 config names the same two fields, which set them here.
     time_sampling_beta_alpha: float = 1.5
     time_sampling_beta_beta: float = 1.0
+    # Noisy copies of each sample's action chunk per training step (each its own noise and time), all read
+    # the prefix (images, language, state) computed once: more of the flow's input space per observation,
+    # which a chunk with several right answers needs to be learnt as a choice and not their average. 1 is
+    # lerobot's training forward unchanged.
+    noise_samples_per_observation: int = 1
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.prefix_length > 0:
             raise ValueError(f"{POLICY_TYPE} does not support prefix_length > 0 (prefix padding)")
+        if self.noise_samples_per_observation < 1:
+            raise ValueError(
+                f"noise_samples_per_observation must be at least 1, got {self.noise_samples_per_observation}"
+            )
+        if self.noise_samples_per_observation > 1 and not self.use_cache:
+            raise ValueError(
+                "noise_samples_per_observation > 1 reads the prefix from its cache: set use_cache=true"
+            )

@@ -8,10 +8,11 @@ SmolVLA, so checkpoints are lerobot-format and the action expert is untouched.
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F  # noqa: N812
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.common.flow_matching import sample_time_beta
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching
+from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching, make_att_2d_masks
 
 from omnivla.backbones.mixins import SensorProjectorModel, SensorProjectorPolicy
 from omnivla.backbones.tiny_assets import TinyVLMSpec, write_tiny_smolvlm
@@ -35,6 +36,34 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
         """lerobot's time sampling, with the Beta's parameters from the config (Pi0's fields)."""
         alpha, beta = self.config.time_sampling_beta_alpha, self.config.time_sampling_beta_beta
         return sample_time_beta(bsize, device, alpha=alpha, beta=beta, scale=0.999, offset=0.001)
+
+    def forward(self, images, img_masks, lang_tokens, lang_masks, state, actions, noise=None, time=None):
+        """lerobot's training loss; with ``noise_samples_per_observation`` k > 1, the prefix goes through the
+        VLM once, as at inference, and k noisy copies of each chunk (``noise`` and ``time``, when given, one
+        per copy: batch x k) are denoised from its cache. Returns each sample's loss averaged over its
+        copies, shaped as lerobot's (batch, chunk, action dims), so padding masks apply unchanged."""
+        copies = self.config.noise_samples_per_observation
+        if copies == 1:
+            return super().forward(images, img_masks, lang_tokens, lang_masks, state, actions, noise, time)
+        bsize = actions.shape[0]
+        actions = actions.repeat_interleave(copies, dim=0)
+        noise = self.sample_noise(actions.shape, actions.device) if noise is None else noise
+        time = self.sample_time(actions.shape[0], actions.device) if time is None else time
+        x_t = time[:, None, None] * noise + (1 - time[:, None, None]) * actions
+        prefix_embs, prefix_pad_masks, prefix_att_masks = self.embed_prefix(
+            images, img_masks, lang_tokens, lang_masks, state=state
+        )
+        _, past_key_values = self.vlm_with_expert.forward(
+            attention_mask=make_att_2d_masks(prefix_pad_masks, prefix_att_masks),
+            position_ids=torch.cumsum(prefix_pad_masks, dim=1) - 1,
+            past_key_values=None,
+            inputs_embeds=[prefix_embs, None],
+            use_cache=True,
+        )
+        past_key_values.batch_repeat_interleave(copies)
+        v_t = self.denoise_step(prefix_pad_masks.repeat_interleave(copies, dim=0), past_key_values, x_t, time)
+        losses = F.mse_loss(noise - actions, v_t, reduction="none")
+        return losses.view(bsize, copies, *losses.shape[1:]).mean(dim=1)
 
     def embed_image(self, image: torch.Tensor, image_key: str) -> torch.Tensor:
         return self.projector_for(image_key)(self._encode([image])[0])
