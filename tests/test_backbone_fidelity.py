@@ -78,19 +78,14 @@ def test_flow_matching_times_are_lerobots_unless_the_config_sets_the_beta(assets
     assert abs((t < 0.5).float().mean().item() - 0.875) < 0.005
 
 
-def _flow_inputs(policy, b):
-    images, masks = policy.prepare_images(b)
-    lang = (b["observation.language.tokens"], b["observation.language.attention_mask"])
-    return images, masks, *lang, policy.prepare_state(b), policy.prepare_action(b)
-
-
 def test_noise_copies_share_one_prefix_and_average_lerobots_loss_over_the_repeated_batch(assets):
     """k noisy copies per sample, read from one prefix cache, give exactly lerobot's joint forward on the
     batch repeated k times (sample by sample, copies contiguous), and the same gradients to the encoder."""
     copies, bsize = 3, 2
     _, policy, pre, _ = make_tiny("smolvla", [THERMAL], assets, noise_samples_per_observation=copies)
     b = pre(batch([THERMAL, CAMERA], batch_size=bsize))
-    images, masks, tokens, token_masks, state, actions = _flow_inputs(policy, b)
+    (images, masks, tokens, token_masks), extra = prefix_inputs(policy, "smolvla", b)
+    state, actions = extra["state"], policy.prepare_action(b)
     g = torch.Generator().manual_seed(1)
     noise = torch.randn(bsize * copies, *actions.shape[1:], generator=g)
     time = torch.rand(bsize * copies, generator=g)

@@ -49,7 +49,8 @@ class OmniVLAFlowMatching(SensorProjectorModel, VLAFlowMatching):
         actions = actions.repeat_interleave(copies, dim=0)
         noise = self.sample_noise(actions.shape, actions.device) if noise is None else noise
         time = self.sample_time(actions.shape[0], actions.device) if time is None else time
-        x_t = time[:, None, None] * noise + (1 - time[:, None, None]) * actions
+        t = time[:, None, None]
+        x_t = t * noise + (1 - t) * actions
         prefix_embs, prefix_pad_masks, prefix_att_masks = self.embed_prefix(
             images, img_masks, lang_tokens, lang_masks, state=state
         )
