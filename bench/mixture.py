@@ -12,10 +12,12 @@ The policy is the backbone's tiny random architecture (``conf/backbone/<name>.ya
 lerobot's flow-matching loss. After training it samples ``--samples`` chunks per held-out scene and prints
 how many land within 0.15 of a blob, the median distance to the nearest blob and to the midpoint, and how
 often samples of one scene go to different blobs; then one JSON line. A policy that chooses lands on a blob
-(and, for ``choice``, on either); one that averages lands between them::
+(and, for ``choice``, on either); one that averages lands between them. ``--train-scenes N`` trains on a
+fixed pool of N scenes instead, each goal drawn once, as 100 demonstrations fix theirs::
 
     python bench/mixture.py --target choice --steps 1500
     python bench/mixture.py --target marked --set time_sampling_beta_alpha=1 --set time_sampling_beta_beta=3
+    python bench/mixture.py --target choice --train-scenes 100 --set noise_samples_per_observation=8
 """
 
 from __future__ import annotations
@@ -53,6 +55,19 @@ def scenes(n: int, target: str, generator: torch.Generator, size: int = 64):
     return images, pos, pos[torch.arange(n), pick]
 
 
+def training_batches(target: str, batch: int, train_scenes: int, generator: torch.Generator, steps: int):
+    """``steps`` batches of (images, goal): fresh scenes each time (``train_scenes`` 0), or drawn from one
+    pool of ``train_scenes`` scenes whose goals were drawn once, as a dataset's demonstrations fix theirs."""
+    pool = scenes(train_scenes, target, generator) if train_scenes else None
+    for _ in range(steps):
+        if pool is None:
+            images, _, goal = scenes(batch, target, generator)
+        else:
+            pick = torch.randint(0, train_scenes, (batch,), generator=generator)
+            images, goal = pool[0][pick], pool[2][pick]
+        yield images, goal
+
+
 def landing(ends: torch.Tensor, pos: torch.Tensor) -> dict[str, float]:
     """``ends`` (samples, n, 2) against blob centres ``pos`` (n, 2, 2): the fraction within ``LANDED`` of a
     blob, median distances to the nearest blob and to the midpoint, the fraction of samples whose nearest
@@ -77,6 +92,13 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=32)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--chunk", type=int, default=5, help="actions per chunk, all to the goal")
+    parser.add_argument(
+        "--train-scenes",
+        type=int,
+        default=0,
+        help="a fixed pool of this many training scenes, each with its one drawn goal, as a dataset of "
+        "demonstrations is (0: fresh scenes every batch)",
+    )
     parser.add_argument("--scenes", type=int, default=50, help="held-out scenes")
     parser.add_argument("--samples", type=int, default=4, help="chunks sampled per scene")
     parser.add_argument("--seed", type=int, default=0)
@@ -85,6 +107,8 @@ def main() -> None:
     )
     parser.add_argument("--assets", default=str(ROOT / "data" / "models"), help="where the tiny VLM is built")
     args = parser.parse_args()
+    if args.train_scenes < 0:
+        parser.error(f"--train-scenes must be >= 0, got {args.train_scenes}")
     fields = {}
     for item in args.set:
         key, sep, value = item.partition("=")
@@ -110,8 +134,7 @@ def main() -> None:
     generator = torch.Generator().manual_seed(args.seed)
     start = time.perf_counter()
     policy.train()
-    for _ in range(args.steps):
-        images, _, goal = scenes(args.batch, args.target, generator)
+    for images, goal in training_batches(args.target, args.batch, args.train_scenes, generator, args.steps):
         action = torch.cat([goal, torch.zeros(args.batch, 2)], dim=-1)[:, None].repeat(1, args.chunk, 1)
         observation = {"observation.images.top": images, "observation.state": torch.zeros(args.batch, 4)}
         loss, _ = policy.forward(pre({**observation, "task": task * args.batch, "action": action}))
@@ -140,6 +163,7 @@ def main() -> None:
                 "target": args.target,
                 "backbone": args.backbone,
                 "steps": args.steps,
+                "train_scenes": args.train_scenes,
                 **result,
                 "set": fields,
                 "seconds": seconds,

@@ -37,6 +37,18 @@ def test_scenes_draw_two_blobs_apart_and_the_goal_the_target_names(target):
         assert ((pixel[:, 2] > 0.8) == blue).all() and ((pixel[:, 0] > 0.8) != blue).all()
 
 
+def test_a_pool_of_training_scenes_keeps_each_scenes_goal_as_a_dataset_does():
+    generator = torch.Generator().manual_seed(0)
+    goal_of: dict[bytes, tuple[float, ...]] = {}
+    for images, goal in mixture.training_batches("choice", 16, 3, generator, steps=20):
+        for image, g in zip(images, goal, strict=True):
+            goal_of.setdefault(image.numpy().tobytes(), tuple(g.tolist()))
+            assert goal_of[image.numpy().tobytes()] == tuple(g.tolist())  # drawn once per scene
+    assert len(goal_of) == 3
+    fresh = [img for images, _ in mixture.training_batches("choice", 16, 0, generator, 2) for img in images]
+    assert len({image.numpy().tobytes() for image in fresh}) == 32  # fresh scenes every batch
+
+
 def test_landing_tells_choosing_from_averaging():
     pos = torch.tensor([[[-0.5, 0.0], [0.5, 0.0]]])  # one scene, blobs 1 apart
     choosing = torch.tensor([[[-0.5, 0.0]], [[-0.5, 0.0]], [[0.5, 0.0]]])  # samples on blob 0, 0, then 1
@@ -54,6 +66,7 @@ def test_the_bench_trains_samples_and_prints_one_json_line(tmp_path):
         "--steps=2",
         "--scenes=3",
         "--samples=2",
+        "--train-scenes=3",
         f"--assets={tmp_path}",
         "--set",
         "time_sampling_beta_beta=3",
@@ -70,16 +83,24 @@ def test_the_bench_trains_samples_and_prints_one_json_line(tmp_path):
     assert (
         result["target"] == "choice"
         and result["steps"] == 2
+        and result["train_scenes"] == 3
         and result["set"] == {"time_sampling_beta_beta": 3}
     )
     assert 0 <= result["landed"] <= 1 and result["to_nearest"] >= 0
 
 
-def test_a_malformed_set_is_named():
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--train-scenes", "-1"], "--train-scenes must be >= 0, got -1"),
+        (["--set", "no_value"], "--set takes FIELD=VALUE, got 'no_value'"),
+    ],
+)
+def test_a_bad_argument_is_named(args, message):
     done = warm.run(
-        [sys.executable, str(ROOT / "bench" / "mixture.py"), "--set", "no_value"],
+        [sys.executable, str(ROOT / "bench" / "mixture.py"), *args],
         capture_output=True,
         text=True,
         timeout=120,
     )
-    assert done.returncode == 2 and "--set takes FIELD=VALUE, got 'no_value'" in done.stderr
+    assert done.returncode == 2 and message in done.stderr

@@ -10,6 +10,8 @@ train:
   planar_shift_px: 0
   state_dropout: 0.0
   state_dropout_dims: all
+  start_frame_weight: 1.0
+  start_frames: 1
   max_steps: 50000
   batch_size: 32
   num_workers: 8

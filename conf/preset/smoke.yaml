@@ -12,6 +12,8 @@ train:
   planar_shift_px: 0
   state_dropout: 0.0
   state_dropout_dims: all
+  start_frame_weight: 1.0
+  start_frames: 1
   max_steps: 300
   batch_size: 8
   num_workers: 0

@@ -18,6 +18,10 @@ train:
   # the next re-plan (training seeds 1 and 3: 82% and 62% of 50 trials; x/y only: 98% and 96%)
   state_dropout: 0.5
   state_dropout_dims: position   # all | position (what the data source declares; all otherwise) | [i, ...]
+  # draw each episode's first frame (its home pose) this many times as often as any other frame, 1 = all
+  # alike (lerobot's shuffle): README, "Table I on the tabletop" (VLA-RGB) measures what 30 does
+  start_frame_weight: 1.0
+  start_frames: 1
   max_steps: 1500
   # the backbone's CPU-scale batch (conf/backbone/*.yaml: SmolVLA 32, Pi0 64); train.batch_size=N overrides it
   batch_size: ${oc.select:backbone.tiny_batch_size,32}

@@ -12,7 +12,7 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Sampler, WeightedRandomSampler
 
 from omnivla.data.sources import DatasetSource
 from omnivla.data.streams import check_streams
@@ -52,6 +52,23 @@ class PipelineDataset(Dataset):
         return self.transform(sample, images)
 
 
+def check_start_frames(weight: float, frames: int) -> None:
+    """``train.start_frame_weight`` and ``train.start_frames``, checked before any data is made."""
+    if isinstance(weight, bool) or not isinstance(weight, int | float) or not weight > 0:
+        raise ValueError(f"train.start_frame_weight must be a number > 0, got {weight!r}")
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+        raise ValueError(f"train.start_frames must be an integer >= 1, got {frames!r}")
+
+
+def frame_positions(dataset) -> np.ndarray:
+    """Each item's frame number within its episode, for a :class:`ChunkedFrames` or a LeRobotDataset."""
+    from omnivla.data.frames import ChunkedFrames
+
+    if isinstance(dataset, ChunkedFrames):
+        return dataset.frame_positions()
+    return np.asarray(dataset.hf_dataset.with_format("numpy")["frame_index"], dtype=np.int64)
+
+
 class OmniVLADataModule(L.LightningDataModule):
     def __init__(
         self,
@@ -63,8 +80,13 @@ class OmniVLADataModule(L.LightningDataModule):
         val_fraction: float = 0.2,
         seed: int = 0,
         memory_mb: float = 0,
+        start_frame_weight: float = 1.0,
+        start_frames: int = 1,
     ) -> None:
         super().__init__()
+        check_start_frames(start_frame_weight, start_frames)
+        self.start_frame_weight = float(start_frame_weight)
+        self.start_frames = start_frames
         self.memory_mb = memory_mb
         self.source = source
         self.pipeline = pipeline
@@ -137,19 +159,39 @@ class OmniVLADataModule(L.LightningDataModule):
         self.val_set = self._dataset(val_eps) if val_eps else None
         log.info("dataset %s: %d train / %d val episodes", self.source.repo_id, len(train_eps), len(val_eps))
 
-    def _loader(self, dataset, shuffle: bool) -> DataLoader:
+    def _loader(self, dataset, shuffle: bool, sampler: Sampler | None = None) -> DataLoader:
         return DataLoader(
             dataset,
             batch_size=self.batch_size,
-            shuffle=shuffle,
+            shuffle=shuffle and sampler is None,
+            sampler=sampler,
             num_workers=self.num_workers,
             persistent_workers=self.num_workers > 0,
             drop_last=shuffle and len(dataset) > self.batch_size,
             generator=torch.Generator().manual_seed(self.seed),
         )
 
+    def start_frame_sampler(self, dataset: PipelineDataset) -> WeightedRandomSampler | None:
+        """``start_frame_weight`` w != 1: each episode's first ``start_frames`` frames are drawn w times as
+        often as any other (with replacement, an epoch's worth of items per epoch). From its home pose the
+        policy's first chunk decides where the arm goes, and whole chunks run before it looks again; yet that
+        frame is one of an episode's (30 on the tabletop), so an epoch shows each start once. None: every
+        frame alike, shuffled."""
+        if self.start_frame_weight == 1.0:
+            return None
+        start = frame_positions(dataset.dataset) < self.start_frames
+        weights = torch.from_numpy(np.where(start, self.start_frame_weight, 1.0))
+        log.info(
+            "start frames: %d of %d drawn %g times as often",
+            int(start.sum()),
+            len(start),
+            self.start_frame_weight,
+        )
+        generator = torch.Generator().manual_seed(self.seed)
+        return WeightedRandomSampler(weights, len(weights), replacement=True, generator=generator)
+
     def train_dataloader(self) -> DataLoader:
-        return self._loader(self.train_set, shuffle=True)
+        return self._loader(self.train_set, shuffle=True, sampler=self.start_frame_sampler(self.train_set))
 
     def val_dataloader(self):
         return [] if self.val_set is None else self._loader(self.val_set, shuffle=False)

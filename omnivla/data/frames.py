@@ -81,6 +81,12 @@ class ChunkedFrames(Dataset):
             return self.rows[idx]
         return {key: column[idx] for key, column in self._columns.items()}
 
+    def frame_positions(self) -> np.ndarray:
+        """Each item's frame number within its episode (0: the episode's first frame)."""
+        index = np.asarray(self.rows["index"], dtype=np.int64)
+        starts = np.array([self._bounds[int(e)][0] for e in self.rows["episode_index"]], dtype=np.int64)
+        return index - starts
+
     @property
     def in_memory(self) -> bool:
         return self._columns is not None

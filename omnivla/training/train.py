@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from omnivla.backbones.base import format_parameter_report, parameter_report
 from omnivla.data.augment import PlanarShift
-from omnivla.data.datamodule import OmniVLADataModule
+from omnivla.data.datamodule import OmniVLADataModule, check_start_frames
 from omnivla.data.sources import resolve_source
 from omnivla.paths import optional_user_path, user_path
 from omnivla.perception.pipeline import SensorPipeline
@@ -118,6 +118,8 @@ def init_weights(policy: torch.nn.Module, folder: str | Path) -> None:
 
 def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
     """Everything ``train`` fits, without fitting: used by tests and benchmarks too."""
+    start_weight, start_frames = cfg.train.get("start_frame_weight", 1.0), cfg.train.get("start_frames", 1)
+    check_start_frames(start_weight, start_frames)  # before a dataset is generated
     backbone = build_plugin(BACKBONES, cfg.backbone, "backbone")
     backbone.preflight()
     pipeline = SensorPipeline.from_config(
@@ -133,6 +135,8 @@ def build(cfg: DictConfig) -> tuple[OmniVLAModule, OmniVLADataModule]:
         val_fraction=cfg.data.val_fraction,
         seed=cfg.seed,
         memory_mb=cfg.train.get("memory_mb", 0),
+        start_frame_weight=start_weight,
+        start_frames=start_frames,
     )
     inputs, outputs = policy_features(datamodule.meta, pipeline)
     pipeline_cfg = OmegaConf.to_container(
