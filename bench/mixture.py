@@ -1,8 +1,9 @@
 """Does the tiny flow-matching expert learn to choose among candidates it cannot tell apart? A one-minute toy.
 
-VLA-RGB on the benchmark averages the 2-3 identical cans instead of going to one of them (README, "Table I
-on the tabletop"). This reproduces that away from the simulator: 64x64 images with two blobs at random
-places (at least 0.5 apart on a [-1, 1] square), fresh scenes every batch, and an action chunk that goes to
+VLA-RGB on the benchmark averages the 2-3 identical cans instead of going to one of them (docs/RESULTS.md,
+"VLA-RGB: what was tried"). This reproduces that away from the simulator: 64x64 images with two blobs at
+random places (at least 0.5 apart on a [-1, 1] square), fresh scenes every batch, and an action chunk that
+goes to
 
 - ``choice``: either blob at random, both drawn alike (VLA-RGB: the demonstrations' can is hidden from it);
 - ``marked``: the one drawn in another colour (OmniVLA: the sensor-masked image marks it);

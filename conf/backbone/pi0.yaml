@@ -10,8 +10,8 @@ tokenizer: null
 # it reads the 64x64 frames resized to 32x32 through 8-pixel patches, 16 tokens per image as SmolVLA's tiny
 # encoder gives, with two vision layers of width 64. On the thermal main job, with batches of 64
 # (tiny_batch_size below), it completed 96/22/98/92% of 50 trials at training seeds 0-3; 64x64 through
-# 16-pixel patches (16 tokens too, one layer of width 32) 12% of 25 at seed 0 with batches of 32 (README,
-# "Learning at CPU scale"). Every TinyPi0Spec field can be set here.
+# 16-pixel patches (16 tokens too, one layer of width 32) 12% of 25 at seed 0 with batches of 32
+# (docs/RESULTS.md, "How the CPU recipe was found"). Every TinyPi0Spec field can be set here.
 tiny:
   image_size: 32
   patch_size: 8
@@ -29,7 +29,7 @@ tiny_policy:
   optimizer_lr: 4.0e-3   # smolvla.yaml's rate: on the thermal main job (seed 0), 1e-3 gave 4% of 50 trials
 # The batch preset=tiny trains this tiny backbone with (its train.batch_size reads it). Twice SmolVLA's: on the
 # thermal main job, training seeds 0-3 completed 96/22/98/92% of 50 trials at 64 and 74/0/0/2% at 32; 32 for
-# 3000 steps (the same samples) or a 2e-3 rate did not do it (README, "Learning at CPU scale")
+# 3000 steps (the same samples) or a 2e-3 rate did not do it (docs/RESULTS.md, "How the CPU recipe was found")
 tiny_batch_size: 64
 # LoRA (peft, the `lora` extra) on the language model and the action expert: r > 0 trains low-rank adapters
 # there instead of their weights (everything else trains as configured); export merges them into the weights.

@@ -20,8 +20,8 @@ tiny_policy:
   # null: run each chunk whole, then predict the next (n_action_steps = chunk_size, lerobot's SmolVLA and Pi0
   # default). Half the chunk (5) re-planned twice as often and did worse (train_last_vlm_kv=false): the main
   # job's recipe at 1200 steps, seeds 0-2, 78/90/90% of 50 tabletop trials against 94/100/96%; MuJoCo thermal
-  # at 3000 steps 52-88% against 60-88% (README, "Learning at CPU scale"). evaluate.py n_action_steps=N
-  # overrides it
+  # at 3000 steps 52-88% against 60-88% (docs/RESULTS.md, "Whole chunks or re-planning").
+  # evaluate.py n_action_steps=N overrides it
   n_action_steps: null
   num_steps: 4
   # the learning rate rises linearly over the first 100 steps, then decays (cosine) to the end of training.
@@ -31,7 +31,8 @@ tiny_policy:
   scheduler_warmup_steps: 100
   scheduler_decay_steps: ${train.max_steps}
   # a short schedule (preset=tiny: 1500 steps) wants a high rate: on the thermal task, at 2000 steps with a
-  # 6-pixel shift, 2e-3 gave 56%, 3e-3 64% and 4e-3 80% of 25 held-out trials (README, "Learning at CPU scale")
+  # 6-pixel shift, 2e-3 gave 56%, 3e-3 64% and 4e-3 80% of 25 held-out trials (docs/RESULTS.md, "How the CPU
+  # recipe was found")
   optimizer_lr: 4.0e-3
 # The batch preset=tiny trains this tiny backbone with (its train.batch_size reads it)
 tiny_batch_size: 32

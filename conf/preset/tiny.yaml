@@ -19,7 +19,7 @@ train:
   state_dropout: 0.5
   state_dropout_dims: position   # all | position (what the data source declares; all otherwise) | [i, ...]
   # draw each episode's first frame (its home pose) this many times as often as any other frame, 1 = all
-  # alike (lerobot's shuffle): README, "Table I on the tabletop" (VLA-RGB) measures what 30 does
+  # alike (lerobot's shuffle): docs/RESULTS.md, "VLA-RGB: what was tried", measures what 30 does
   start_frame_weight: 1.0
   start_frames: 1
   max_steps: 1500

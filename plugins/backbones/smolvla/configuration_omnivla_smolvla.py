@@ -41,7 +41,8 @@ class OmniVLASmolVLAConfig(SmolVLAConfig):
     # Noisy copies of each sample's action chunk per training step (each its own noise and time), all read
     # the prefix (images, language, state) computed once: more of the flow's input space per observation.
     # On bench/mixture.py's choice between two identical blobs 8 copies land 31% of samples on a blob (1:
-    # 4%); VLA-RGB on the benchmark did not gain (README, "Table I on the tabletop"). 1 is lerobot's forward.
+    # 4%); VLA-RGB on the benchmark did not gain (docs/RESULTS.md, "VLA-RGB: what was tried"). 1 is lerobot's
+    # forward.
     noise_samples_per_observation: int = 1
 
     def __post_init__(self) -> None:
