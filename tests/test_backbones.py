@@ -76,9 +76,10 @@ def test_each_sensor_image_goes_through_its_own_projector(backbone, assets):
 
 @pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
 def test_the_cpu_scale_tiny_encoders_read_a_64x64_frame_as_16_tokens(backbone, tmp_path):
-    """``preset=tiny``'s encoders (README, "Learning at CPU scale"): SmolVLA's 8-pixel patches and 2x pixel
-    shuffle give 8 x 8 / 4 = 16 tokens; Pi0's SigLIP has no shuffle and gets 16 from the frame resized to its
-    32 x 32 resolution (4 x 4 patches of 8 pixels). 64 x 64 through 8-pixel patches would be 64 for Pi0."""
+    """``preset=tiny``'s encoders (docs/RESULTS.md, "How the CPU recipe was found"): SmolVLA's 8-pixel
+    patches and 2x pixel shuffle give 8 x 8 / 4 = 16 tokens; Pi0's SigLIP has no shuffle and gets 16 from the
+    frame resized to its 32 x 32 resolution (4 x 4 patches of 8 pixels). 64 x 64 through 8-pixel patches
+    would be 64 for Pi0."""
     tiny = OmegaConf.to_container(compose_config(["preset=tiny", f"backbone={backbone}"]).backbone.tiny)
     _, policy, pre, _ = make_tiny(backbone, [SENSORS[0]], tmp_path, tiny=tiny)
     policy.eval()

@@ -12,7 +12,7 @@ image_size: [64, 64]
 fps: 10
 seed: 0
 # candidates per scene: null is the benchmark (2 or 3 identical ones, the hidden state tells which); 1 is a
-# diagnostic where RGB alone says where to go (docs/RESULTS.md, "Table I on the tabletop"); train.py's `eval`
+# diagnostic where RGB alone says where to go (docs/RESULTS.md, "With one can per scene"); train.py's `eval`
 # evaluates the same count
 candidates: null
 rgb_key: observation.images.top
