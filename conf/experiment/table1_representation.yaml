@@ -8,9 +8,10 @@
 #   python train.py -m experiment=table1_representation sensor=mmwave data.episodes_per_task=200
 # Paper scale (pretrained SmolVLA, 50K steps, GPU): add preset=paper.
 # On the MuJoCo SO-101 benchmark: add data=mujoco eval.sim=mujoco train.max_steps=3000. Joint space needs the
-# longer training (thermal, 25 trials, seeds 0-2: 44-64% with 1500 steps, 60-80% with 3000, 68-88% with
-# data.episodes_per_task=200 too; docs/RESULTS.md, "MuJoCo SO-101, thermal"). Today's recipe at 3000 steps on
-# the fresh machine: 64/40/80%; with 8 noisy copies per step (+backbone.tiny_policy.noise_samples_per_observation=8) 80/72/72%.
+# longer training (thermal, 25 trials, seeds 0-2, the previous recipe: 44-64% with 1500 steps, 60-80% with
+# 3000, 68-88% with data.episodes_per_task=200 too; docs/RESULTS.md, "MuJoCo SO-101, thermal"). The current
+# recipe at 3000 steps: 64/40/80%; with 8 noisy copies per step
+# (+backbone.tiny_policy.noise_samples_per_observation=8) 80/72/72%.
 experiment_name: table1_representation
 data:
   tasks: ${oc.dict.keys:sensor}  # the job's sensor names its task
