@@ -14,6 +14,7 @@ candidates: null       # tabletop only: null = the benchmark's 2-3 per scene; 1-
 prompt_refresh_s: null # e.g. 2.0: the checkpoint's prompter runs in a background thread, as on the robot
 segment_every: null    # e.g. 3: the checkpoint's segmenter runs every 3rd control step, masks held between
 n_action_steps: null   # actions of each predicted chunk run before the next is predicted; null: the checkpoint's
+denoising_steps: null  # flow-matching steps that draw each chunk; null: the checkpoint's (the tiny recipe's 4)
 
 hydra:
   run:

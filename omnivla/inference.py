@@ -65,14 +65,17 @@ class OmniVLAPolicy:
         prompt_refresh_s: float | None = None,
         segment_every: int = 1,
         n_action_steps: int | None = None,
+        denoising_steps: int | None = None,
     ) -> OmniVLAPolicy:
         """The checkpoint's policy and sensor pipeline; ``prompt_refresh_s`` and ``segment_every`` set how the
         pipeline runs on a robot (:meth:`SensorPipeline.from_config`); ``n_action_steps``, how many actions of
-        each predicted chunk :meth:`select_action` executes before it predicts the next (null: the
-        checkpoint's)."""
+        each predicted chunk :meth:`select_action` executes before it predicts the next, and
+        ``denoising_steps``, how many flow-matching steps draw each chunk (null: the checkpoint's)."""
         policy, pre, post = load_policy(folder, device=device)
         if n_action_steps is not None:
             set_action_steps(policy, n_action_steps)
+        if denoising_steps is not None:
+            set_denoising_steps(policy, denoising_steps)
         try:
             pipeline = pipeline_of(
                 policy.config.omnivla_pipeline, prompt_refresh_s=prompt_refresh_s, segment_every=segment_every
@@ -191,6 +194,29 @@ def set_action_steps(policy, n_action_steps: int) -> None:
     whole chunk open loop): lerobot's select_action queue reads the config on reset."""
     policy.config.n_action_steps = check_action_steps(n_action_steps, int(policy.config.chunk_size))
     policy.reset()
+
+
+#: the config field each flow-matching policy reads its number of integration steps from, at every chunk
+DENOISING_STEP_FIELDS = ("num_steps", "num_inference_steps")  # SmolVLA, Pi0
+
+
+def check_denoising_steps(steps: Any, key: str = "denoising_steps") -> int:
+    """A whole number of flow-matching steps, at least 1."""
+    if not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= 1):
+        raise ValueError(f"{key} must be an integer of at least 1, got {steps!r}")
+    return steps
+
+
+def set_denoising_steps(policy, steps: int) -> None:
+    """Draw each chunk with ``steps`` Euler steps from noise to actions (more: a finer integration of the
+    learned flow, each step one pass of the action expert)."""
+    fields = [name for name in DENOISING_STEP_FIELDS if hasattr(policy.config, name)]
+    if not fields:
+        raise ValueError(
+            f"denoising_steps: the checkpoint's policy ({policy.config.type}) has none of the step-count "
+            f"fields {list(DENOISING_STEP_FIELDS)}"
+        )
+    setattr(policy.config, fields[0], check_denoising_steps(steps))
 
 
 def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:

@@ -268,3 +268,31 @@ def test_a_tiny_smolvla_checkpoint_loads_where_its_vlm_folder_is_missing(assets,
     for key, value in policy.state_dict().items():
         torch.testing.assert_close(loaded.state_dict()[key], value, rtol=0, atol=0, msg=key)
     assert (Path(vlm_folder) / "config.json").exists()
+
+
+@pytest.mark.parametrize("backbone", ["smolvla", "pi0"])
+@pytest.mark.parametrize("steps", [1, 7])
+def test_denoising_steps_is_the_number_of_expert_passes_per_chunk(backbone, steps, assets, monkeypatch):
+    """evaluate.py denoising_steps=N: each chunk is integrated in N steps of the action expert."""
+    from omnivla.inference import set_denoising_steps
+
+    _, policy, pre, _ = make_tiny(backbone, SENSORS, assets)
+    policy.eval()
+    passes = []
+    denoise = policy.model.denoise_step
+    monkeypatch.setattr(policy.model, "denoise_step", lambda *a, **k: passes.append(1) or denoise(*a, **k))
+    set_denoising_steps(policy, steps)
+    with torch.no_grad():
+        policy.predict_action_chunk(pre(batch([*SENSORS, CAMERA], batch_size=1)))
+    assert len(passes) == steps
+
+
+@pytest.mark.parametrize("steps", [0, -2, 2.5, True, "4"])
+def test_a_bad_denoising_step_count_is_named(steps, assets):
+    from omnivla.inference import set_denoising_steps
+
+    _, policy, _, _ = make_tiny("smolvla", SENSORS, assets)
+    before = policy.config.num_steps
+    with pytest.raises(ValueError, match=r"denoising_steps must be an integer of at least 1, got"):
+        set_denoising_steps(policy, steps)
+    assert policy.config.num_steps == before

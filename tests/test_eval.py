@@ -288,6 +288,31 @@ def test_evaluate_rejects_n_action_steps_outside_the_chunk(checkpoint, tmp_path,
         ev.evaluate(eval_cfg(checkpoint, n_action_steps=action_steps), tmp_path)
 
 
+def test_evaluate_draws_each_chunk_in_denoising_steps_expert_passes(checkpoint, tmp_path, monkeypatch):
+    """denoising_steps=N reaches the policy evaluate.py loads: N expert passes per predicted chunk."""
+    from omnivla.eval import evaluate as ev
+    from omnivla.inference import OmniVLAPolicy
+
+    chunks, passes = [], []
+    real_load = OmniVLAPolicy.from_pretrained
+
+    def spy(*args, **kwargs):
+        policy = real_load(*args, **kwargs)
+        model = policy.policy.model
+        sample, denoise = model.sample_actions, model.denoise_step
+        model.sample_actions = lambda *a, **k: chunks.append(1) or sample(*a, **k)
+        model.denoise_step = lambda *a, **k: passes.append(1) or denoise(*a, **k)
+        return policy
+
+    monkeypatch.setattr(OmniVLAPolicy, "from_pretrained", spy)
+    ev.evaluate(
+        eval_cfg(checkpoint, trials=1, max_steps=4, videos=0, n_action_steps=2, denoising_steps=3), tmp_path
+    )
+    assert len(chunks) == 2 and len(passes) == 3 * 2
+    with pytest.raises(ValueError, match=r"denoising_steps must be an integer of at least 1, got 0"):
+        ev.evaluate(eval_cfg(checkpoint, denoising_steps=0), tmp_path)
+
+
 def test_checkpoint_given_from_home_evaluates_the_rig_it_recorded(checkpoint, tmp_path, monkeypatch):
     from lerobot.configs.policies import PreTrainedConfig
 

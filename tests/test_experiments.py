@@ -129,6 +129,16 @@ def test_eval_rejects_a_bad_n_action_steps_before_training(tmp_path, action_step
     assert eval_config(compose_config(["eval={n_action_steps:3}"], tmp_path), tmp_path).n_action_steps == 3
 
 
+@pytest.mark.parametrize("steps", [0, 2.5, "four"])
+def test_eval_rejects_a_bad_denoising_step_count_before_training(tmp_path, steps):
+    bad = compose_config([f"eval={{trials:2,denoising_steps:{steps}}}"], tmp_path)
+    with pytest.raises(ValueError, match=r"eval.denoising_steps must be an integer of at least 1, got"):
+        eval_config(bad, tmp_path)
+    assert (
+        eval_config(compose_config(["eval={denoising_steps:10}"], tmp_path), tmp_path).denoising_steps == 10
+    )
+
+
 def test_a_training_job_with_eval_writes_the_evaluation_into_the_run(tiny_overrides, tmp_path):
     overrides = [*tiny_overrides, "train.max_steps=2", "eval={task:auto,trials:2,max_steps:3,videos:1}"]
     run(compose_config(overrides, tmp_path))

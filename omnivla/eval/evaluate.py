@@ -124,6 +124,7 @@ def evaluate(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         prompt_refresh_s=cfg.get("prompt_refresh_s"),
         segment_every=int(cfg.get("segment_every") or 1),
         n_action_steps=cfg.get("n_action_steps"),
+        denoising_steps=cfg.get("denoising_steps"),
     )
     check_sensors(policy, tasks)
     sim = make_sim(sim_name, policy, max_steps, cfg.fps, cfg.get("shift"), candidates)

@@ -65,6 +65,10 @@ def eval_config(cfg: DictConfig, run_dir: Path) -> DictConfig:
         from omnivla.inference import check_action_steps
 
         check_action_steps(merged.n_action_steps, key="eval.n_action_steps")
+    if merged.get("denoising_steps") is not None:
+        from omnivla.inference import check_denoising_steps
+
+        check_denoising_steps(merged.denoising_steps, key="eval.denoising_steps")
     if merged.get("device") is None:
         from omnivla.training.train import policy_device
 
