@@ -3,8 +3,9 @@ per-stage p50/p99 (observation read, the sensor pipeline's steps, the policy, th
 rate at ``--rate`` (goal: at least 30 Hz on 2 CPU cores) and the missed deadlines at the paper's 15 Hz (goal:
 fewer than 1%). The next chunk is computed beside the loop, as on the robot.
 
-``python bench/runtime.py [--ticks 300] [--rate 30] [--rtc]`` (``--rtc``: lerobot's real-time chunking, whose
-guided sampling costs a backward pass per denoising step). Prints figures and one JSON line.
+``python bench/runtime.py [--ticks 300] [--rate 30] [--rtc] [--denoising-steps N]`` (``--rtc``: lerobot's
+real-time chunking, whose guided sampling costs a backward pass per denoising step; ``--denoising-steps``:
+the flow-matching steps per chunk, the tiny recipe's 4 unless given). Prints figures and one JSON line.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 
-def tiny_policy(work: Path):
+def tiny_policy(work: Path, denoising_steps: int | None = None):
     """A tiny OmniVLA policy (thermal, masked, the oracle segmenter), built and exported as training does."""
     from omnivla.data.configured import compose_run_config
     from omnivla.inference import OmniVLAPolicy
@@ -32,7 +33,8 @@ def tiny_policy(work: Path):
         "logger=csv",
     ]
     module, _ = build(compose_run_config(overrides, work / "run"))
-    return OmniVLAPolicy.from_pretrained(export_policy(module, work / "run" / "policy"))
+    folder = export_policy(module, work / "run" / "policy")
+    return OmniVLAPolicy.from_pretrained(folder, denoising_steps=denoising_steps)
 
 
 def run_loop(policy, rate: float, ticks: int) -> dict:
@@ -57,9 +59,12 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=300)
     parser.add_argument("--rate", type=float, default=30.0)
     parser.add_argument("--rtc", action="store_true", help="lerobot's real-time chunking")
+    parser.add_argument("--denoising-steps", type=int, default=None, help="flow-matching steps per chunk")
     args = parser.parse_args()
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    policy = tiny_policy(Path(tempfile.mkdtemp(prefix="bench_runtime_")))
+    from omnivla.inference import denoising_steps_of
+
+    policy = tiny_policy(Path(tempfile.mkdtemp(prefix="bench_runtime_")), args.denoising_steps)
     if args.rtc:
         policy.enable_rtc()
     results = {}
@@ -75,7 +80,18 @@ def main() -> None:
             f"{stats['read']['p50_ms']:.1f}/{stats['read']['p99_ms']:.1f} ms; per chunk (p50/p99 ms): "
             f"{stages}"
         )
-    print(json.dumps({"bench": "runtime", "rtc": args.rtc, "cpu_threads": os.cpu_count(), **results}))
+    steps = denoising_steps_of(policy.policy)
+    print(
+        json.dumps(
+            {
+                "bench": "runtime",
+                "rtc": args.rtc,
+                "denoising_steps": steps,
+                "cpu_threads": os.cpu_count(),
+                **results,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ max_missed: 5          # deadline misses in a row that stop the arm
 # actions of each predicted chunk run before the next takes over (the next is computed meanwhile);
 # null: the checkpoint's, as evaluate.py runs it (the tiny recipe's: the whole chunk)
 n_action_steps: null
+# flow-matching steps that draw each chunk (fewer: less time per chunk); null: the checkpoint's
+denoising_steps: null
 max_step: [5.0, 5.0, 5.0, 5.0, 5.0, 20.0]   # the largest change per tick: degrees per joint, gripper percent
 limits: null           # {low: [...], high: [...]}; null: the SO-101's joint ranges (omnivla.sim.mujoco.so101)
 segment_every: 3       # the segmenter runs every 3rd chunk request, masks held between

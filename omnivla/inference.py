@@ -209,14 +209,23 @@ def check_denoising_steps(steps: Any, key: str = "denoising_steps") -> int:
 
 def set_denoising_steps(policy, steps: int) -> None:
     """Draw each chunk with ``steps`` Euler steps from noise to actions (more: a finer integration of the
-    learned flow, each step one pass of the action expert)."""
-    fields = [name for name in DENOISING_STEP_FIELDS if hasattr(policy.config, name)]
-    if not fields:
-        raise ValueError(
-            f"denoising_steps: the checkpoint's policy ({policy.config.type}) has none of the step-count "
-            f"fields {list(DENOISING_STEP_FIELDS)}"
-        )
-    setattr(policy.config, fields[0], check_denoising_steps(steps))
+    learned flow; fewer: less time per chunk, each step one pass of the action expert)."""
+    setattr(policy.config, _denoising_field(policy), check_denoising_steps(steps))
+
+
+def denoising_steps_of(policy) -> int:
+    """The number of flow-matching steps each chunk is drawn in."""
+    return int(getattr(policy.config, _denoising_field(policy)))
+
+
+def _denoising_field(policy) -> str:
+    for name in DENOISING_STEP_FIELDS:
+        if hasattr(policy.config, name):
+            return name
+    raise ValueError(
+        f"denoising_steps: the checkpoint's policy ({policy.config.type}) has none of the step-count fields "
+        f"{list(DENOISING_STEP_FIELDS)}"
+    )
 
 
 def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:

@@ -18,6 +18,7 @@ from omnivla.sim.tabletop import TASKS, TabletopSim
 from omnivla.training.callbacks import export_policy
 from omnivla.training.train import build
 from tests.conftest import ROOT, TINY_DATA, compose_config
+from tests.helpers.sampling import count_sampling
 
 
 @pytest.fixture(scope="module")
@@ -255,23 +256,8 @@ def test_evaluate_segments_at_a_lower_rate_than_control(checkpoint, tmp_path, mo
 def test_evaluate_runs_n_action_steps_of_each_chunk(checkpoint, tmp_path, monkeypatch, action_steps):
     """n_action_steps=k: a rollout predicts a new chunk every k control steps, whatever the checkpoint set."""
     from omnivla.eval import evaluate as ev
-    from omnivla.inference import OmniVLAPolicy
 
-    chunks = []
-    real_load = OmniVLAPolicy.from_pretrained
-
-    def spy(*args, **kwargs):
-        policy = real_load(*args, **kwargs)
-        sample = policy.policy.model.sample_actions
-
-        def counted(*a, **k):
-            chunks.append(1)
-            return sample(*a, **k)
-
-        policy.policy.model.sample_actions = counted
-        return policy
-
-    monkeypatch.setattr(OmniVLAPolicy, "from_pretrained", spy)
+    chunks, _ = count_sampling(monkeypatch)
     cfg = eval_cfg(checkpoint, trials=1, max_steps=8, videos=0, n_action_steps=action_steps)
     ev.evaluate(cfg, tmp_path)
     steps = json.loads((tmp_path / "trials" / "thermal_000.json").read_text())["steps"]
@@ -291,20 +277,8 @@ def test_evaluate_rejects_n_action_steps_outside_the_chunk(checkpoint, tmp_path,
 def test_evaluate_draws_each_chunk_in_denoising_steps_expert_passes(checkpoint, tmp_path, monkeypatch):
     """denoising_steps=N reaches the policy evaluate.py loads: N expert passes per predicted chunk."""
     from omnivla.eval import evaluate as ev
-    from omnivla.inference import OmniVLAPolicy
 
-    chunks, passes = [], []
-    real_load = OmniVLAPolicy.from_pretrained
-
-    def spy(*args, **kwargs):
-        policy = real_load(*args, **kwargs)
-        model = policy.policy.model
-        sample, denoise = model.sample_actions, model.denoise_step
-        model.sample_actions = lambda *a, **k: chunks.append(1) or sample(*a, **k)
-        model.denoise_step = lambda *a, **k: passes.append(1) or denoise(*a, **k)
-        return policy
-
-    monkeypatch.setattr(OmniVLAPolicy, "from_pretrained", spy)
+    chunks, passes = count_sampling(monkeypatch)
     ev.evaluate(
         eval_cfg(checkpoint, trials=1, max_steps=4, videos=0, n_action_steps=2, denoising_steps=3), tmp_path
     )

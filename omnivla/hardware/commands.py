@@ -85,7 +85,7 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
     deadline misses, why it stopped and, on the simulated robot, the task's outcome), ``ticks.csv`` (each
     tick's observation read and whole tick) and ``chunks.csv`` (each chunk's stages and delay)."""
     from omnivla.deploy import ControlLoop, summary
-    from omnivla.inference import OmniVLAPolicy
+    from omnivla.inference import OmniVLAPolicy, denoising_steps_of
     from omnivla.sensors.rig import simulated_rigs
 
     policy = OmniVLAPolicy.from_pretrained(
@@ -94,6 +94,7 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         prompt_refresh_s=cfg.get("prompt_refresh_s"),
         segment_every=int(cfg.get("segment_every") or 1),
         n_action_steps=cfg.get("n_action_steps"),
+        denoising_steps=cfg.get("denoising_steps"),
     )
     rtc = cfg.get("rtc") or {}
     if rtc.get("enabled"):
@@ -125,7 +126,11 @@ def deploy_command(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any]:
         if not task:
             raise ValueError('task: the instruction the policy follows, e.g. task="pick up the cold can"')
         report = loop.run(str(task), ticks=int(round(float(cfg.duration_s) * float(cfg.rate_hz))))
-        result = summary(report, float(cfg.rate_hz)) | {"task": task, "n_action_steps": loop.n_action_steps}
+        result = summary(report, float(cfg.rate_hz)) | {
+            "task": task,
+            "n_action_steps": loop.n_action_steps,
+            "denoising_steps": denoising_steps_of(policy.policy),
+        }
         if hasattr(arm.robot, "outcome"):
             result["outcome"] = arm.robot.outcome()
     finally:

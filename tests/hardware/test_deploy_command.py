@@ -13,6 +13,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omnivla.hardware.commands import deploy_command, safety_limits
 from omnivla.hardware.sim_robot import MujocoSO101
 from tests.conftest import CONF
+from tests.helpers.sampling import count_sampling
 
 
 def deploy_cfg(checkpoint, *overrides: str):
@@ -73,6 +74,21 @@ def test_deploy_runs_the_checkpoints_n_action_steps_unless_told_and_names_a_bad_
     too_many = config["chunk_size"] + 1
     with pytest.raises(ValueError, match=rf"n_action_steps must be an integer from 1 to .* got {too_many}"):
         deploy_command(deploy_cfg(mujoco_policy, f"n_action_steps={too_many}"), tmp_path)
+
+
+def test_deploy_draws_each_chunk_in_denoising_steps_and_names_a_bad_count(
+    mujoco_policy, tmp_path, monkeypatch
+):
+    chunks, passes = count_sampling(monkeypatch)
+    default = json.loads((mujoco_policy / "config.json").read_text())["num_steps"]
+    for override, steps in ((None, default), ("denoising_steps=2", 2)):
+        chunks.clear()
+        passes.clear()
+        ran = deploy_command(deploy_cfg(mujoco_policy, "duration_s=1", *filter(None, [override])), tmp_path)
+        assert ran["denoising_steps"] == steps and ran["stopped"] is None
+        assert len(chunks) >= ran["chunks"] >= 1 and len(passes) == steps * len(chunks)
+    with pytest.raises(ValueError, match=r"denoising_steps must be an integer of at least 1, got 0"):
+        deploy_command(deploy_cfg(mujoco_policy, "denoising_steps=0"), tmp_path)
 
 
 def test_real_time_chunking_on_the_simulated_arm(mujoco_policy, sent, tmp_path):
