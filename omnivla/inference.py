@@ -210,22 +210,23 @@ def check_denoising_steps(steps: Any, key: str = "denoising_steps") -> int:
 def set_denoising_steps(policy, steps: int) -> None:
     """Draw each chunk with ``steps`` Euler steps from noise to actions (more: a finer integration of the
     learned flow; fewer: less time per chunk, each step one pass of the action expert)."""
-    setattr(policy.config, _denoising_field(policy), check_denoising_steps(steps))
+    field = _denoising_field(policy)
+    if field is None:
+        raise ValueError(
+            f"denoising_steps: the checkpoint's policy ({policy.config.type}) has none of the step-count "
+            f"fields {list(DENOISING_STEP_FIELDS)}"
+        )
+    setattr(policy.config, field, check_denoising_steps(steps))
 
 
-def denoising_steps_of(policy) -> int:
-    """The number of flow-matching steps each chunk is drawn in."""
-    return int(getattr(policy.config, _denoising_field(policy)))
+def denoising_steps_of(policy) -> int | None:
+    """The number of flow-matching steps each chunk is drawn in (None for a policy without them)."""
+    field = _denoising_field(policy)
+    return None if field is None else int(getattr(policy.config, field))
 
 
-def _denoising_field(policy) -> str:
-    for name in DENOISING_STEP_FIELDS:
-        if hasattr(policy.config, name):
-            return name
-    raise ValueError(
-        f"denoising_steps: the checkpoint's policy ({policy.config.type}) has none of the step-count fields "
-        f"{list(DENOISING_STEP_FIELDS)}"
-    )
+def _denoising_field(policy) -> str | None:
+    return next((name for name in DENOISING_STEP_FIELDS if hasattr(policy.config, name)), None)
 
 
 def _as_uint8_rgb(image: Any, key: str) -> np.ndarray:

@@ -296,3 +296,14 @@ def test_a_bad_denoising_step_count_is_named(steps, assets):
     with pytest.raises(ValueError, match=r"denoising_steps must be an integer of at least 1, got"):
         set_denoising_steps(policy, steps)
     assert policy.config.num_steps == before
+
+
+def test_a_policy_without_a_flow_matching_step_count_is_named_and_reads_none():
+    from types import SimpleNamespace
+
+    from omnivla.inference import denoising_steps_of, set_denoising_steps
+
+    act = SimpleNamespace(config=SimpleNamespace(type="act", chunk_size=10))
+    assert denoising_steps_of(act) is None
+    with pytest.raises(ValueError, match=r"denoising_steps: the checkpoint's policy \(act\) has none of"):
+        set_denoising_steps(act, 4)
