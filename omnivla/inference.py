@@ -182,11 +182,16 @@ def check_action_steps(
 ) -> int:
     """An integer from 1 to ``chunk_size`` (at least 1 while the chunk is not known yet: a training run's
     ``eval.n_action_steps``, checked before the fit)."""
-    bound = f"from 1 to the checkpoint's chunk_size {chunk_size}" if chunk_size else "of at least 1"
-    whole = isinstance(n_action_steps, int) and not isinstance(n_action_steps, bool)
-    if not (whole and 1 <= n_action_steps <= (chunk_size or n_action_steps)):
-        raise ValueError(f"{key} must be an integer {bound}, got {n_action_steps!r}")
-    return n_action_steps
+    return _check_count(n_action_steps, key, chunk_size, "the checkpoint's chunk_size")
+
+
+def _check_count(value: Any, key: str, most: int | None = None, most_is: str = "") -> int:
+    """``value`` if it is a whole number from 1 (to ``most``, when given), else an error naming ``key``."""
+    bound = f"from 1 to {most_is} {most}" if most else "of at least 1"
+    whole = isinstance(value, int) and not isinstance(value, bool)
+    if not (whole and 1 <= value <= (most or value)):
+        raise ValueError(f"{key} must be an integer {bound}, got {value!r}")
+    return value
 
 
 def set_action_steps(policy, n_action_steps: int) -> None:
@@ -202,9 +207,7 @@ DENOISING_STEP_FIELDS = ("num_steps", "num_inference_steps")  # SmolVLA, Pi0
 
 def check_denoising_steps(steps: Any, key: str = "denoising_steps") -> int:
     """A whole number of flow-matching steps, at least 1."""
-    if not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= 1):
-        raise ValueError(f"{key} must be an integer of at least 1, got {steps!r}")
-    return steps
+    return _check_count(steps, key)
 
 
 def set_denoising_steps(policy, steps: int) -> None:
